@@ -1,0 +1,29 @@
+# The two commands of the README. Each creates its own virtualenv (.venv) first.
+PYTHON ?= python3
+VENV   ?= .venv
+BIN     = $(VENV)/bin
+
+.PHONY: demo test lint bench clean
+
+$(BIN)/bioloidctl: pyproject.toml
+	$(PYTHON) -m venv $(VENV)
+	$(BIN)/pip install -q --upgrade pip
+	$(BIN)/pip install -q -e '.[test]'
+	@touch $@
+
+## demo: set up, then show the pose of every named frame of the built-in robot at its init pose
+demo: $(BIN)/bioloidctl
+	$(BIN)/bioloidctl info
+	$(BIN)/bioloidctl fk --pose init
+	$(BIN)/bioloidctl fk --pose init --frames r_foot,l_foot --format json
+
+## test: set up, lint, run the test suite
+test: $(BIN)/bioloidctl
+	$(BIN)/ruff check src tests tools benchmarks
+	$(BIN)/python -m pytest -q; rc=$$?; if [ $$rc -eq 5 ]; then echo "no tests collected"; exit 0; fi; exit $$rc
+
+bench: $(BIN)/bioloidctl
+	$(BIN)/python benchmarks/fk.py
+
+clean:
+	rm -rf $(VENV) build dist .pytest_cache .ruff_cache

@@ -1,0 +1,42 @@
+"""The ``bioloidctl`` command line: parse, call the core, render. One error → exit-code path."""
+
+from __future__ import annotations
+
+import typer
+
+from .. import __version__
+from .fk import fk_command
+from .info import info_command, validate_command
+from .rpy import rpy_command
+
+app = typer.Typer(
+    name="bioloidctl",
+    help="Kinematics, models and servos of the ROBOTIS Bioloid Premium humanoid (type A).",
+    add_completion=False,
+    no_args_is_help=True,
+    pretty_exceptions_enable=False,
+    context_settings={"help_option_names": ["-h", "--help"]},
+)
+
+
+def _version(value: bool) -> None:
+    if value:
+        typer.echo(__version__)
+        raise typer.Exit()
+
+
+@app.callback()
+def _root(
+    version: bool = typer.Option(False, "--version", callback=_version, is_eager=True, help="Print the version."),
+) -> None:
+    """Kinematics, models and servos of the ROBOTIS Bioloid Premium humanoid (type A)."""
+
+
+app.command("info")(info_command)
+app.command("validate")(validate_command)
+app.command("fk")(fk_command)
+app.command("rpy")(rpy_command)
+
+
+def main() -> None:
+    app()

@@ -1,0 +1,74 @@
+"""``bioloidctl info`` and ``bioloidctl validate``."""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Optional
+
+import typer
+from rich.table import Table
+
+from .. import kinematics
+from ..model import rbt
+from ..model.describe import describe
+from . import options as opt
+from .common import InfoFormat, emit_json, handle_errors, stdout_console
+
+
+@handle_errors
+def info_command(
+    model: Optional[Path] = opt.ModelOpt,
+    limits: Optional[Path] = opt.LimitsOpt,
+    fmt: InfoFormat = typer.Option(InfoFormat.table, "--format", help="Output format."),
+) -> None:
+    """Show a model: name, motors (init, axis, limits), mirror pairs, lengths, frames, part count."""
+    robot = opt.load_model(model, limits)
+    d = describe(robot, kinematics.tree_of(robot).named_frames())
+    if fmt is InfoFormat.json:
+        emit_json(d)
+        return
+    con = stdout_console()
+    con.print(f"[bold]{d['name']}[/bold]  ({d['source']})")
+    con.print(f"parts: {d['part_count']}   motors: {len(d['motors'])}   IK module: {d['ik_module'] or '-'}")
+    t = Table(show_edge=False, header_style="bold")
+    for c in ("id", "model", "init", "init°", "axis", "min°", "max°", "mirror"):
+        t.add_column(c, justify="right")
+    mirror = {a: b for a, b in d["mirror"]} | {b: a for a, b in d["mirror"]}
+    for m in d["motors"]:
+        t.add_row(
+            str(m["id"]), m["model"], str(m["init"]), f"{m['init_deg']:.3f}", m["axis"],
+            f"{m['min_deg']:g}", f"{m['max_deg']:g}", str(mirror.get(m["id"], "")),
+        )
+    con.print(t)
+    if d["lengths_mm"]:
+        con.print("lengths (mm): " + ", ".join(f"{k}={v:g}" for k, v in d["lengths_mm"].items()))
+    con.print("frames: " + ", ".join(d["frames"]) + ", j<id>, part:<k>, world")
+
+
+@handle_errors
+def validate_command(
+    path: Path = typer.Argument(..., help="The .rbt file to check."),
+    fmt: InfoFormat = typer.Option(InfoFormat.table, "--format", help="Output format."),
+) -> None:
+    """Check an .rbt file: every problem with its line (T, ids, mirror, init, limits, frames).
+
+    Exits 1 when any error is found (warnings alone exit 0).
+    """
+    problems = rbt.validate(path)
+    errors = [p for p in problems if p.severity == "error"]
+    if fmt is InfoFormat.json:
+        emit_json(
+            {
+                "file": str(path),
+                "ok": not errors,
+                "problems": [{"line": p.line, "severity": p.severity, "message": p.message} for p in problems],
+            }
+        )
+    else:
+        out = stdout_console()
+        for p in problems:
+            out.print(f"{p.severity}: {p.render(str(path))}", markup=False)
+        if not problems:
+            out.print(f"{path}: ok", markup=False)
+    if errors:
+        raise typer.Exit(1)

@@ -1,0 +1,95 @@
+"""``bioloidctl rpy``: pitch-roll-yaw ↔ rotation matrix."""
+
+from __future__ import annotations
+
+from typing import Any, Optional
+
+import numpy as np
+import typer
+
+from ..errors import UsageError
+from ..kinematics import matrix_to_pry, pry_to_matrix
+from ..kinematics.rpy import GIMBAL_EPS
+from ..kinematics.transforms import is_rotation
+from .common import Format, emit_csv, emit_json, emit_jsonl, handle_errors, parse_json_line, parse_numbers, read_lines, stdout_console
+
+
+def _convert(vals: list[float], where: str) -> dict[str, Any]:
+    if len(vals) == 3:
+        R = pry_to_matrix(np.radians(vals))
+        return {"pry_deg": vals, "matrix": R}
+    M = np.asarray(vals).reshape((3, 3) if len(vals) == 9 else (4, 4))[:3, :3]
+    if not is_rotation(M, 1e-6):
+        raise UsageError("the matrix is not a proper rotation (within 1e-6)", where=where)
+    pry = np.degrees(matrix_to_pry(M))
+    lock = bool(np.hypot(M[0, 0], M[0, 2]) <= GIMBAL_EPS)
+    return {"matrix": M, "pry_deg": pry, "gimbal_lock": lock}
+
+
+def _record_values(line: str, where: str) -> list[float]:
+    s = line.strip()
+    if s.startswith("{"):
+        obj = parse_json_line(s, where)
+        if "matrix" in obj:
+            vals = np.asarray(obj["matrix"], dtype=float).reshape(-1).tolist()
+        elif "pry_deg" in obj:
+            vals = [float(v) for v in obj["pry_deg"]]
+        else:
+            raise UsageError('expected "matrix" or "pry_deg"', where=where)
+        if len(vals) not in (3, 9, 16):
+            raise UsageError(f"expected 3, 9 or 16 numbers, got {len(vals)}", where=where)
+        return vals
+    return parse_numbers(s, where, (3, 9, 16))
+
+
+@handle_errors
+def rpy_command(
+    matrix: Optional[str] = typer.Option(None, "--matrix", help="A rotation, 9 (3×3) or 16 (4×4) numbers, row-major."),
+    angles: Optional[str] = typer.Option(None, "--angles", help='Pitch, roll, yaw in degrees, "p r y".'),
+    input: Optional[str] = typer.Option(
+        None, "--input", "-i", help="Batch: one item a line (3, 9 or 16 numbers, or JSON); - = stdin."
+    ),
+    fmt: Format = typer.Option(Format.table, "--format", help="Output format."),
+) -> None:
+    """Pitch-roll-yaw angles of a rotation, or the rotation of pitch-roll-yaw angles.
+
+    O = Rx(pitch) · Rz(roll) · Ry(yaw); at gimbal lock (roll = ±90°) yaw is set to 0.
+
+    Examples:
+
+      bioloidctl rpy --matrix "0 -1 0 1 0 0 0 0 1"
+
+      bioloidctl rpy --angles "30 0 45" --format json
+
+      printf '10 20 30\\n' | bioloidctl rpy --input - --format jsonl
+    """
+    given = [v for v in (matrix, angles, input) if v is not None]
+    if len(given) != 1:
+        raise UsageError("give exactly one of --matrix, --angles, --input")
+    items: list[dict[str, Any]] = []
+    if matrix is not None:
+        items.append(_convert(parse_numbers(matrix, "--matrix", (9, 16)), "--matrix"))
+    elif angles is not None:
+        items.append(_convert(parse_numbers(angles, "--angles", (3,)), "--angles"))
+    else:
+        assert input is not None
+        base = "stdin" if input == "-" else input
+        for lineno, line in read_lines(input):
+            where = f"{base}:{lineno}"
+            items.append(_convert(_record_values(line, where), where))
+    batch = input is not None
+    if fmt is Format.json:
+        emit_json(items if batch else items[0])
+    elif fmt is Format.jsonl:
+        emit_jsonl(items)
+    elif fmt is Format.csv:
+        header = ["pitch_deg", "roll_deg", "yaw_deg"] + [f"r{i}{j}" for i in range(1, 4) for j in range(1, 4)]
+        emit_csv(header, [[*it["pry_deg"], *np.asarray(it["matrix"]).reshape(9)] for it in items])
+    else:
+        con = stdout_console()
+        for it in items:
+            p = it["pry_deg"]
+            M = np.asarray(it["matrix"])
+            con.print(f"pitch {p[0]:.6f}°  roll {p[1]:.6f}°  yaw {p[2]:.6f}°" + ("  (gimbal lock)" if it.get("gimbal_lock") else ""))
+            for row in M:
+                con.print("  " + "  ".join(f"{v:10.6f}" for v in row))

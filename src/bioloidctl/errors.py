@@ -1,0 +1,49 @@
+"""The one exception tree of bioloidctl.
+
+Every error a user can cause (a malformed file, a wrong count, an out-of-limit angle, an
+unreachable target, a dead port) is a :class:`BioloidError`. Its ``str()`` is a one-line message
+naming what was wrong and where; the CLI prints it and exits with :attr:`BioloidError.exit_code`.
+"""
+
+from __future__ import annotations
+
+
+class BioloidError(Exception):
+    """Base class of every error bioloidctl raises on bad input."""
+
+    exit_code = 1
+
+    def __init__(self, message: str, *, where: str | None = None) -> None:
+        self.message = message
+        self.where = where
+        super().__init__(f"{where}: {message}" if where else message)
+
+
+class UsageError(BioloidError):
+    """A command-line value that does not parse (wrong count, bad number, unknown name)."""
+
+    exit_code = 2
+
+
+class ModelError(BioloidError):
+    """A robot description (.rbt, limits file) that is malformed or inconsistent."""
+
+
+class RbtParseError(ModelError):
+    """An .rbt file that is not well-formed XML or breaks the format."""
+
+
+class FrameError(BioloidError):
+    """An unknown frame name, or frames that are not connected."""
+
+
+class JointLimitError(BioloidError):
+    """A pose outside the model's joint limits (raised only when strict checking is asked)."""
+
+
+class UnreachableError(BioloidError):
+    """An inverse-kinematics target that no in-limit configuration reaches."""
+
+
+class InputError(BioloidError):
+    """A malformed record in a batch input (JSON Lines, CSV)."""

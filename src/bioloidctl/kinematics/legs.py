@@ -1,0 +1,192 @@
+"""Fast closed-form forward kinematics of the legs (the benchmark path), batch-first.
+
+The compact forms of kinematics.md §2 (eqs 31, 34–36), with θ7' = θ7 + 45°:
+
+* ``Pel_R_PrDr12 = Ry(−θ7') Rz(θ9) Rx(α) Rz(−θ17)``, α = θ11 − θ13 − θ15
+* ``p11 = H − Ry(−θ7') Rz(θ9) Rx(θ11) (0, X0, Y0)``, ``H = (−L5, −L6, 0)``,
+  ``X0 = L7(1 + c13) − L8 s13``, ``Y0 = −L7 s13 + L8(1 − c13)``
+* ``p12 = p11 − L9 · y12`` (the sole lies L9 below the ankle along −y of frame 12).
+
+The left leg is the exact mirror: ``Pel_T_PrIz12(q) = M · Pel_T_PrDr12(−q) · M`` with
+``M = diag(−1, 1, 1, 1)``; the ankle frame also flips its lateral axis y11.
+
+Evaluated in cache-sized chunks with preallocated buffers (numpy's float64 sin/cos and the
+allocation of temporaries would otherwise dominate). Equal to the elementary chains to ~1e-13 mm
+(tests).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numpy.typing import ArrayLike
+
+from .chains import LENGTHS
+from .transforms import Array, SinCosWorkspace, sincos_into
+
+__all__ = ["leg_pose", "LEG_IDS", "CHUNK"]
+
+#: Motor ids of each leg, in joint-vector order (yaw, roll, pitch, knee, ankle pitch, ankle roll).
+LEG_IDS = {"r": (7, 9, 11, 13, 15, 17), "l": (8, 10, 12, 14, 16, 18)}
+
+_L5, _L6, _L7, _L8, _L9 = (LENGTHS[k] for k in ("L5", "L6", "L7", "L8", "L9"))
+CHUNK = 8192
+# M T M negates these entries of the row-major 4x4 (rows 0..2 flattened): (0,1) (0,2) (0,3) (1,0) (2,0)
+_MIRROR_ROWS = (1, 2, 3, 4, 8)
+# ankle frame 11 from foot frame 12: columns (x11, y11, z11) = (−y12, −x12, −z12)
+_ANKLE_SRC = np.array([1, 0, 2, 3, 5, 4, 6, 7, 9, 8, 10, 11])
+_ANKLE_SIGN = np.array([-1, -1, -1, 1, -1, -1, -1, 1, -1, -1, -1, 1], dtype=np.float64)[:, None]
+
+
+class _Workspace:
+    def __init__(self, m: int) -> None:
+        self.m = m
+        self.a = np.empty((6, m))
+        self.s = np.empty((6, m))
+        self.c = np.empty((6, m))
+        self.sc = SinCosWorkspace((6, m))
+        self.t = np.empty((12, m))
+        self.o = np.empty((12, m))
+        self.o2 = np.empty((12, m))
+
+
+def leg_pose(q_rad: ArrayLike, side: str = "r", frame: str = "foot", out: Array | None = None) -> Array:
+    """Pose of a leg's ``"foot"`` (sole, frame 12) or ``"ankle"`` (frame 11) in the pelvis frame.
+
+    ``q_rad``: ``(..., 6)`` radians, the leg's ids in :data:`LEG_IDS` order (|θ| ≲ 100 rad).
+    Returns ``(..., 4, 4)``, written into ``out`` (C-contiguous, that shape) when given.
+    """
+    if side not in ("r", "l"):
+        raise ValueError(f"side must be 'r' or 'l', got {side!r}")
+    if frame not in ("foot", "ankle"):
+        raise ValueError(f"frame must be 'foot' or 'ankle', got {frame!r}")
+    q = np.asarray(q_rad, dtype=np.float64)
+    if q.shape[-1] != 6:
+        raise ValueError(f"a leg has 6 joints, got {q.shape[-1]} values")
+    batch = q.shape[:-1]
+    flat = q.reshape(-1, 6)
+    n = flat.shape[0]
+    if out is None:
+        res = np.empty((n, 4, 4))
+    else:
+        if out.shape != batch + (4, 4) or not out.flags.c_contiguous:
+            raise ValueError(f"out must be a C-contiguous array of shape {batch + (4, 4)}")
+        res = out.reshape(n, 4, 4)
+    res[:, 3, :3] = 0.0
+    res[:, 3, 3] = 1.0
+    ws = _Workspace(min(CHUNK, max(n, 1)))
+    for start in range(0, n, ws.m):
+        stop = min(start + ws.m, n)
+        if stop - start != ws.m:
+            ws = _Workspace(stop - start)
+        _kernel(flat[start:stop], res[start:stop], ws, side == "l", frame == "ankle")
+    return res.reshape(batch + (4, 4))
+
+
+def _kernel(q: Array, out: Array, ws: _Workspace, mirror: bool, ankle: bool) -> None:
+    mul = np.multiply
+    a, O = ws.a, ws.o
+    np.copyto(a, q.T)
+    if mirror:
+        np.negative(a, out=a)
+    a[0] += np.pi / 4.0  # θ7' = θ7 + 45°
+    sincos_into(a, ws.s, ws.c, ws.sc)
+    s7, s9, s11, s13, s15, s17 = ws.s
+    c7, c9, c11, c13, c15, c17 = ws.c
+    sd, cd, sa, ca, u, v, X0, Y0, a1, b1, w1, w2 = ws.t
+    # α = θ11 − θ13 − θ15 by angle differences
+    mul(s11, c13, out=sd)
+    mul(c11, s13, out=u)
+    sd -= u
+    mul(c11, c13, out=cd)
+    mul(s11, s13, out=u)
+    cd += u
+    mul(sd, c15, out=sa)
+    mul(cd, s15, out=u)
+    sa -= u
+    mul(cd, c15, out=ca)
+    mul(sd, s15, out=u)
+    ca += u
+    # Rz(θ9) Rx(α) Rz(−θ17) = rows C0 = (c9c17 + s9cα s17, c9s17 − s9cα c17, s9 sα),
+    # C1 = (s9c17 − c9cα s17, s9s17 + c9cα c17, −c9 sα), C2 = (−sα s17, sα c17, cα)
+    mul(s9, ca, out=v)
+    mul(c9, c17, out=w1)
+    mul(v, s17, out=u)
+    w1 += u  # C00
+    mul(c9, s17, out=w2)
+    mul(v, c17, out=u)
+    w2 -= u  # C01
+    mul(s9, sa, out=v)  # C02
+    mul(sa, s17, out=X0)  # −C20
+    mul(sa, c17, out=Y0)  # C21
+    # Ry(−θ7'): row0 = c7 C0 − s7 C2, row2 = s7 C0 + c7 C2
+    mul(c7, w1, out=O[0])
+    mul(s7, X0, out=u)
+    O[0] += u
+    mul(c7, w2, out=O[1])
+    mul(s7, Y0, out=u)
+    O[1] -= u
+    mul(c7, v, out=O[2])
+    mul(s7, ca, out=u)
+    O[2] -= u
+    mul(s7, w1, out=O[8])
+    mul(c7, X0, out=u)
+    O[8] -= u
+    mul(s7, w2, out=O[9])
+    mul(c7, Y0, out=u)
+    O[9] += u
+    mul(s7, v, out=O[10])
+    mul(c7, ca, out=u)
+    O[10] += u
+    mul(c9, ca, out=v)
+    mul(s9, c17, out=O[4])
+    mul(v, s17, out=u)
+    O[4] -= u
+    mul(s9, s17, out=O[5])
+    mul(v, c17, out=u)
+    O[5] += u
+    mul(c9, sa, out=O[6])
+    np.negative(O[6], out=O[6])
+    # ankle position p11 = H − Ry(−θ7') Rz(θ9) (0, a1, b1)
+    mul(c13, _L7, out=X0)
+    X0 += _L7
+    mul(s13, _L8, out=u)
+    X0 -= u
+    mul(c13, -_L8, out=Y0)
+    Y0 += _L8
+    mul(s13, _L7, out=u)
+    Y0 -= u
+    mul(c11, X0, out=a1)
+    mul(s11, Y0, out=u)
+    a1 -= u
+    mul(s11, X0, out=b1)
+    mul(c11, Y0, out=u)
+    b1 += u
+    mul(s9, a1, out=v)
+    mul(c7, v, out=O[3])
+    mul(s7, b1, out=u)
+    O[3] += u
+    O[3] -= _L5
+    mul(c9, a1, out=O[7])
+    O[7] += _L6
+    np.negative(O[7], out=O[7])
+    mul(s7, v, out=O[11])
+    mul(c7, b1, out=u)
+    O[11] -= u
+    if ankle:
+        np.take(O, _ANKLE_SRC, axis=0, out=ws.o2)
+        ws.o2 *= _ANKLE_SIGN
+        O = ws.o2
+    else:  # foot sole: p12 = p11 − L9 y12
+        mul(O[1], _L9, out=u)
+        O[3] -= u
+        mul(O[5], _L9, out=u)
+        O[7] -= u
+        mul(O[9], _L9, out=u)
+        O[11] -= u
+    if mirror:
+        for r in _MIRROR_ROWS:
+            np.negative(O[r], out=O[r])
+        if ankle:  # M T D with D = diag(1, −1, 1, 1): columns x and y flip against M T M
+            for r in (0, 1, 4, 5, 8, 9):
+                np.negative(O[r], out=O[r])
+    np.copyto(out.reshape(-1, 16)[:, :12], O.T)

@@ -1,0 +1,160 @@
+"""Poses of a model: joint vectors from angles, AX-12 positions or the init pose; limit checks.
+
+A joint vector is ``(..., n)`` degrees in :attr:`Robot.motor_ids` order.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Mapping
+
+import numpy as np
+
+from ..errors import JointLimitError, UsageError
+from .robot import DEG_PER_UNIT, POSITION_CENTER, POSITION_MAX, POSITION_MIN, Robot
+
+
+def deg_from_position(pos: np.ndarray | float) -> np.ndarray:
+    """AX-12 position units → degrees: θ = (pos − 512)·300/1024."""
+    return (np.asarray(pos, dtype=np.float64) - POSITION_CENTER) * DEG_PER_UNIT
+
+
+def position_from_deg(deg: np.ndarray | float) -> np.ndarray:
+    """Degrees → AX-12 position units, rounded to the nearest unit (``int64``)."""
+    return np.rint(np.asarray(deg, dtype=np.float64) / DEG_PER_UNIT + POSITION_CENTER).astype(np.int64)
+
+
+def quantisation_deg(deg: np.ndarray | float) -> np.ndarray:
+    """What rounding to AX-12 units changes: ``deg_from_position(position_from_deg(deg)) − deg``."""
+    return deg_from_position(position_from_deg(deg)) - np.asarray(deg, dtype=np.float64)
+
+
+def _index(robot: Robot, motor_id: int, where: str) -> int:
+    ids = robot.motor_ids
+    try:
+        return ids.index(int(motor_id))
+    except ValueError:
+        raise UsageError(f"id {motor_id} is not a motor of {robot.name!r} (ids: {ids[0]}…{ids[-1]})", where=where) from None
+
+
+def from_angles(robot: Robot, angles_deg: Mapping[int, float], where: str = "angles") -> np.ndarray:
+    """``{id: degrees}`` → ``(n,)`` degrees; ids not given are 0."""
+    q = np.zeros(len(robot.motor_ids))
+    for mid, v in angles_deg.items():
+        q[_index(robot, mid, where)] = float(v)
+    return q
+
+
+def from_positions(robot: Robot, positions: Mapping[int, float], where: str = "positions") -> np.ndarray:
+    """``{id: AX-12 units}`` → ``(n,)`` degrees; ids not given are 512 (0°)."""
+    q = np.zeros(len(robot.motor_ids))
+    for mid, v in positions.items():
+        if not POSITION_MIN <= float(v) <= POSITION_MAX:
+            raise UsageError(f"position {v} of id {mid} is outside {POSITION_MIN}…{POSITION_MAX}", where=where)
+        q[_index(robot, mid, where)] = float(deg_from_position(v))
+    return q
+
+
+def init_pose(robot: Robot) -> np.ndarray:
+    """The model's ``init`` pose, ``(n,)`` degrees."""
+    return np.array([float(deg_from_position(robot.motor(m).init)) for m in robot.motor_ids])
+
+
+NAMED_POSES = ("init", "zero")
+
+
+def named_pose(robot: Robot, name: str) -> np.ndarray:
+    """``init`` (the model's init values) or ``zero`` (all joints 0°)."""
+    if name == "init":
+        return init_pose(robot)
+    if name == "zero":
+        return np.zeros(len(robot.motor_ids))
+    raise UsageError(f"unknown pose {name!r}; known: {', '.join(NAMED_POSES)}", where="--pose")
+
+
+@dataclass(frozen=True)
+class Violation:
+    """A joint beyond its limit: ``excess_deg`` > 0 is how far."""
+
+    motor_id: int
+    value_deg: float
+    min_deg: float
+    max_deg: float
+    index: int = 0
+
+    @property
+    def limit_deg(self) -> float:
+        return self.min_deg if self.value_deg < self.min_deg else self.max_deg
+
+    @property
+    def excess_deg(self) -> float:
+        return abs(self.value_deg - self.limit_deg)
+
+    def message(self) -> str:
+        return (
+            f"id {self.motor_id} at {self.value_deg:.3f}° is beyond its limit {self.limit_deg:g}° "
+            f"(range {self.min_deg:g}…{self.max_deg:g}) by {self.excess_deg:.3f}°"
+        )
+
+    def as_dict(self) -> dict[str, float | int]:
+        return {
+            "id": self.motor_id,
+            "value_deg": round(self.value_deg, 6),
+            "limit_deg": self.limit_deg,
+            "excess_deg": round(self.excess_deg, 6),
+        }
+
+
+def limit_violations(robot: Robot, q_deg: np.ndarray, tol_deg: float = 1e-9) -> list[Violation]:
+    """Every joint of ``q_deg`` (``(n,)`` or ``(N, n)``) outside the model's limits."""
+    q = np.atleast_2d(np.asarray(q_deg, dtype=np.float64))
+    lim = robot.limits_deg()
+    bad = (q < lim[:, 0] - tol_deg) | (q > lim[:, 1] + tol_deg)
+    out = []
+    for i, j in zip(*np.nonzero(bad)):
+        out.append(Violation(robot.motor_ids[j], float(q[i, j]), float(lim[j, 0]), float(lim[j, 1]), int(i)))
+    return out
+
+
+def check_limits(robot: Robot, q_deg: np.ndarray) -> None:
+    """Raise :class:`JointLimitError` naming the first out-of-limit joint (and how many there are)."""
+    v = limit_violations(robot, q_deg)
+    if v:
+        more = f" (and {len(v) - 1} more)" if len(v) > 1 else ""
+        raise JointLimitError(v[0].message() + more)
+
+
+def from_record(robot: Robot, record: object, where: str) -> np.ndarray:
+    """A pose record of a batch → ``(n,)`` degrees.
+
+    Accepted: ``{"angles_deg": {"1": -45, …}}`` (ids not given = 0) or a list of n values;
+    ``{"positions": {"1": 205, …}}`` (ids not given = 512) or a list; ``{"pose": "init"}``.
+    """
+    if not isinstance(record, dict):
+        raise UsageError("a pose line must be a JSON object", where=where)
+    keys = [k for k in ("angles_deg", "positions", "pose") if k in record]
+    if len(keys) != 1:
+        raise UsageError('a pose line needs exactly one of "angles_deg", "positions", "pose"', where=where)
+    key = keys[0]
+    val = record[key]
+    if key == "pose":
+        if not isinstance(val, str):
+            raise UsageError('"pose" must be a name such as "init"', where=where)
+        return named_pose(robot, val)
+    n = len(robot.motor_ids)
+    if isinstance(val, list):
+        if len(val) != n:
+            raise UsageError(f'"{key}" has {len(val)} values, the model has {n} motors', where=where)
+        val = {mid: v for mid, v in zip(robot.motor_ids, val)}
+    if not isinstance(val, dict):
+        raise UsageError(f'"{key}" must be an object {{"id": value}} or a list', where=where)
+    parsed: dict[int, float] = {}
+    for k, v in val.items():
+        try:
+            mid = int(k)
+        except (TypeError, ValueError):
+            raise UsageError(f'"{key}": {k!r} is not a motor id', where=where) from None
+        if not isinstance(v, (int, float)) or isinstance(v, bool) or not np.isfinite(v):
+            raise UsageError(f'"{key}": the value of id {mid} is not a finite number', where=where)
+        parsed[mid] = float(v)
+    return from_angles(robot, parsed, where) if key == "angles_deg" else from_positions(robot, parsed, where)

@@ -1,0 +1,170 @@
+"""Plain dataclasses of a robot description (what a RoboPlus ``.rbt`` holds, plus limits).
+
+Transforms are stored as row-major 3×4 tuples of 12 floats (as the file writes them), so models
+compare and hash by value; :attr:`Part.matrix` gives the ``(4, 4)`` array.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Iterator
+
+import numpy as np
+
+from ..errors import ModelError
+
+IDENTITY_3X4: tuple[float, ...] = (1.0, 0.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0, 1.0, 0.0)
+
+#: AX-12 position range and the unit conversion θ = (pos − 512)·300/1024 degrees.
+POSITION_MIN = 0
+POSITION_MAX = 1023
+POSITION_CENTER = 512
+DEG_PER_UNIT = 300.0 / 1024.0
+
+AXES = ("+x", "-x", "+y", "-y", "+z", "-z")
+
+
+def matrix_of(T: tuple[float, ...]) -> np.ndarray:
+    """Row-major 12-tuple → ``(4, 4)`` array."""
+    out = np.eye(4)
+    out[:3, :] = np.asarray(T, dtype=np.float64).reshape(3, 4)
+    return out
+
+
+def tuple_of(M: np.ndarray) -> tuple[float, ...]:
+    """``(4, 4)`` or ``(3, 4)`` array → row-major 12-tuple of Python floats (−0.0 folded to 0.0)."""
+    vals = np.asarray(M, dtype=np.float64)[:3, :4].reshape(12)
+    return tuple(float(v) + 0.0 for v in vals)
+
+
+@dataclass(frozen=True)
+class Name:
+    """Robot name; ``culture`` is ``None`` for English, else e.g. ``"kor"`` or ``"jpn"``."""
+
+    text: str
+    culture: str | None = None
+
+
+@dataclass(frozen=True)
+class Motor:
+    """A servo declared in ``<General>``.
+
+    ``axis``: the local axis of its motor part that the joint turns about, with the sense of +θ
+    (``"+z"`` etc.); ``min_deg``/``max_deg``: joint limits (degrees, ``None`` = the AX-12 range).
+    """
+
+    id: int
+    model: str = "AX-12+"
+    init: int = POSITION_CENTER
+    axis: str = "+z"
+    min_deg: float | None = None
+    max_deg: float | None = None
+    line: int | None = field(default=None, compare=False)
+
+
+@dataclass(frozen=True)
+class FrameDef:
+    """A named frame fixed to a part: pose ``T`` in the part's (joint) frame."""
+
+    name: str
+    T: tuple[float, ...] = IDENTITY_3X4
+    base: bool = False
+    line: int | None = field(default=None, compare=False)
+
+    @property
+    def matrix(self) -> np.ndarray:
+        return matrix_of(self.T)
+
+
+@dataclass(frozen=True)
+class Part:
+    """One node of the ``<Object3D>`` tree.
+
+    ``T``: pose of the part in its parent part (row-major 3×4, mm). A motor part (``motor_id``
+    set) turns its children, and its moving side, by the joint angle about its motor's axis;
+    ``motor_type`` is ``"body"`` (the body moves) or ``"horn"`` (the horn moves).
+    """
+
+    name: str
+    T: tuple[float, ...] = IDENTITY_3X4
+    motor_id: int | None = None
+    motor_type: str | None = None
+    children: tuple["Part", ...] = ()
+    frames: tuple[FrameDef, ...] = ()
+    line: int | None = field(default=None, compare=False)
+
+    @property
+    def matrix(self) -> np.ndarray:
+        return matrix_of(self.T)
+
+
+@dataclass(frozen=True)
+class Mirror:
+    """Mirror pairs: ``right[i]`` mirrors ``left[i]``."""
+
+    right: tuple[int, ...] = ()
+    left: tuple[int, ...] = ()
+
+    def pairs(self) -> list[tuple[int, int]]:
+        return list(zip(self.right, self.left))
+
+
+@dataclass(frozen=True)
+class Robot:
+    """A robot description: the ``<General>`` section, the part tree and extensions."""
+
+    names: tuple[Name, ...] = ()
+    motors: tuple[Motor, ...] = ()
+    mirror: Mirror = Mirror()
+    ik_module: str | None = None
+    parts: tuple[Part, ...] = ()
+    lengths: tuple[tuple[str, float], ...] = ()
+    source: str | None = field(default=None, compare=False)
+
+    @property
+    def name(self) -> str:
+        for n in self.names:
+            if n.culture is None:
+                return n.text
+        return self.names[0].text if self.names else ""
+
+    @property
+    def motor_ids(self) -> tuple[int, ...]:
+        """Motor ids, ascending: the order of every joint vector ``(..., n)``."""
+        return tuple(sorted(m.id for m in self.motors))
+
+    def motor(self, motor_id: int) -> Motor:
+        for m in self.motors:
+            if m.id == motor_id:
+                return m
+        raise ModelError(f"no motor with id {motor_id}", where=self.source)
+
+    def iter_parts(self) -> Iterator[tuple[Part, Part | None, int]]:
+        """Depth-first ``(part, parent, depth)`` over the whole tree, in document order."""
+        stack: list[tuple[Part, Part | None, int]] = [(p, None, 0) for p in reversed(self.parts)]
+        while stack:
+            part, parent, depth = stack.pop()
+            yield part, parent, depth
+            stack.extend((c, part, depth + 1) for c in reversed(part.children))
+
+    def limits_deg(self) -> np.ndarray:
+        """``(n, 2)`` [min, max] degrees in :attr:`motor_ids` order (AX-12 range where unset)."""
+        lo = (POSITION_MIN - POSITION_CENTER) * DEG_PER_UNIT
+        hi = (POSITION_MAX - POSITION_CENTER) * DEG_PER_UNIT
+        out = np.empty((len(self.motors), 2))
+        for i, mid in enumerate(self.motor_ids):
+            m = self.motor(mid)
+            out[i] = (lo if m.min_deg is None else m.min_deg, hi if m.max_deg is None else m.max_deg)
+        return out
+
+    def with_limits(self, limits: dict[int, tuple[float, float]]) -> "Robot":
+        """A copy with the limits of the given motor ids replaced (degrees)."""
+        known = set(self.motor_ids)
+        for mid in limits:
+            if mid not in known:
+                raise ModelError(f"limits given for id {mid}, which is not a motor of {self.name!r}")
+        motors = tuple(
+            Motor(m.id, m.model, m.init, m.axis, *limits[m.id], line=m.line) if m.id in limits else m
+            for m in self.motors
+        )
+        return Robot(self.names, motors, self.mirror, self.ik_module, self.parts, self.lengths, self.source)

@@ -1,0 +1,60 @@
+from __future__ import annotations
+
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+SHARED = ROOT.parent / "shared"
+DATA = SHARED / "data"
+sys.path.insert(0, str(Path(__file__).parent))
+
+
+@pytest.fixture(scope="session")
+def robot():
+    from bioloidctl import model
+
+    return model.builtin()
+
+
+@pytest.fixture
+def rng():
+    return np.random.default_rng(20121204)
+
+
+def data_file(rel: str) -> Path:
+    p = DATA / rel
+    if not p.exists():
+        pytest.skip(f"needs ../shared/data/{rel} (the shared data folder is not present here)")
+    return p
+
+
+class Result:
+    def __init__(self, proc: subprocess.CompletedProcess[str]) -> None:
+        self.code = proc.returncode
+        self.out = proc.stdout
+        self.err = proc.stderr
+
+
+def run(*args: str, input: str | None = None, cwd: Path | None = None) -> Result:
+    """Run ``python -m bioloidctl ARGS`` as a user would; returns code, stdout, stderr."""
+    env = dict(os.environ, COLUMNS="200", NO_COLOR="1")
+    proc = subprocess.run(
+        [sys.executable, "-m", "bioloidctl", *args],
+        input=input,
+        capture_output=True,
+        text=True,
+        env=env,
+        cwd=cwd,
+        timeout=120,
+    )
+    return Result(proc)
+
+
+@pytest.fixture
+def cli():
+    return run

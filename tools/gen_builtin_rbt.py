@@ -1,0 +1,121 @@
+"""Generate the built-in Premium type A model from the report's corrected chains.
+
+Writes ``src/bioloidctl/model/data/premium_humanoid_a.rbt`` (package data) and the identical
+``examples/rbt/premium_humanoid_a.rbt``. Run from the repository root:
+
+    python tools/gen_builtin_rbt.py
+
+Each motor part sits on its joint frame: its ``T`` is the product of the constant steps of the
+chain since the previous joint, and its motor's ``axis`` is ``+z``/``-z`` by the sign of the
+report's joint rotation. So FK through the part tree equals the report's chains exactly.
+"""
+
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT / "src"))
+
+from bioloidctl.kinematics import chains as C  # noqa: E402
+from bioloidctl.kinematics.transforms import translation  # noqa: E402
+from bioloidctl.model import rbt  # noqa: E402
+from bioloidctl.model.robot import FrameDef, Mirror, Motor, Name, Part, Robot, tuple_of  # noqa: E402
+
+INIT = [205, 818, 251, 772, 512, 512, 358, 666, 512, 512, 475, 549, 437, 587, 549, 475, 512, 512]
+# The report's hand-measured limits (degrees), with id 15's "49" read as 99 (kinematics.md §11).
+LIMITS = {
+    1: (-150, 150), 2: (-150, 150), 3: (-100, 90), 4: (-90, 100), 5: (-100, 100), 6: (-100, 100),
+    7: (-95, 10), 8: (-10, 95), 9: (-73, 50), 10: (-50, 73), 11: (-128, 23), 12: (-23, 128),
+    13: (-142, 0), 14: (0, 142), 15: (-23, 99), 16: (-99, 23), 17: (-54, 74), 18: (-74, 54),
+}
+# Report frame (chain step) → the project's frame name, where the report names one.
+NAMES = {
+    "BrDr0": "r_shoulder", "BrIz0": "l_shoulder", "BrDr6": "r_hand", "BrIz6": "l_hand",
+    "PrDr0": "r_hip", "PrIz0": "l_hip", "PrDr11": "r_ankle", "PrIz11": "l_ankle",
+    "PrDr12": "r_foot", "PrIz12": "l_foot",
+}
+TORSO_T = (0.0, 0.0, 1.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0, 1.0, 0.0, 302.5)  # as RoboPlus places f51
+
+
+def limb_parts(chain: C.Chain, side: str) -> tuple[list[FrameDef], Part]:
+    """The motor-part subtree of a chain, and the frames that sit on the chain's base part."""
+    pending = np.eye(4)
+    base_frames: list[FrameDef] = []
+    # build motor parts bottom-up: collect (T, motor_id, frames) top-down first
+    nodes: list[dict] = []
+    frames_here = base_frames
+    for step in chain.steps:
+        if isinstance(step, C.Fixed):
+            pending = pending @ step.T
+            if step.frame in NAMES:
+                frames_here.append(FrameDef(NAMES[step.frame], tuple_of(pending)))
+                if step.frame in ("PrDr12", "PrIz12"):
+                    sx = 1.0 if side == "r" else -1.0
+                    for key, (x, y, z) in C.RIGHT_FOOT_CORNERS.items():
+                        corner = pending @ translation(sx * x, y, z)
+                        frames_here.append(FrameDef(f"{NAMES[step.frame]}_{key}", tuple_of(corner)))
+        else:
+            frames_here = []
+            if step.frame in NAMES:
+                frames_here.append(FrameDef(NAMES[step.frame]))
+            nodes.append({"T": tuple_of(pending), "id": step.motor_id, "frames": frames_here})
+            pending = np.eye(4)
+    child: Part | None = None
+    for node in reversed(nodes):
+        child = Part(
+            "ax-12", node["T"], node["id"], "body",
+            children=(child,) if child is not None else (), frames=tuple(node["frames"]),
+        )
+    assert child is not None
+    return base_frames, child
+
+
+def build() -> Robot:
+    motors = tuple(
+        Motor(
+            i, "AX-12+", INIT[i - 1],
+            axis="+z" if sign > 0 else "-z",
+            min_deg=float(LIMITS[i][0]), max_deg=float(LIMITS[i][1]),
+        )
+        for chain in (C.RIGHT_ARM, C.LEFT_ARM, C.RIGHT_LEG, C.LEFT_LEG)
+        for i, sign in zip(chain.motor_ids, chain.signs)
+    )
+    motors = tuple(sorted(motors, key=lambda m: m.id))
+    ra_frames, ra = limb_parts(C.RIGHT_ARM, "r")
+    la_frames, la = limb_parts(C.LEFT_ARM, "l")
+    rl_frames, rl = limb_parts(C.RIGHT_LEG, "r")
+    ll_frames, ll = limb_parts(C.LEFT_LEG, "l")
+    pelvis = Part(
+        "pelvis",
+        tuple_of(translation(0.0, C.TORSO_TO_PELVIS_Y, 0.0)),
+        children=(rl, ll),
+        frames=(FrameDef("pelvis", base=True), *rl_frames, *ll_frames),
+    )
+    torso = Part(
+        "f51", TORSO_T, children=(ra, la, pelvis),
+        frames=(FrameDef("torso", base=True), *ra_frames, *la_frames),
+    )
+    return Robot(
+        names=(Name("Premium Humanoid A-type"), Name("프리미엄휴머노이드A타입", "kor")),
+        motors=motors,
+        mirror=Mirror((1, 3, 5, 7, 9, 11, 13, 15, 17), (2, 4, 6, 8, 10, 12, 14, 16, 18)),
+        ik_module="PremiumHumanoidA.dll",
+        parts=(torso,),
+        lengths=tuple(C.LENGTHS.items()),
+    )
+
+
+def main() -> None:
+    text = rbt.dumps(build())
+    for path in (ROOT / "src/bioloidctl/model/data/premium_humanoid_a.rbt", ROOT / "examples/rbt/premium_humanoid_a.rbt"):
+        path.parent.mkdir(parents=True, exist_ok=True)
+        path.write_text(text, encoding="utf-8")
+        print(f"wrote {path.relative_to(ROOT)}", file=sys.stderr)
+
+
+if __name__ == "__main__":
+    main()
