@@ -52,9 +52,17 @@ def eq31_right_foot_rotation(t7, t9, t11, t13, t15, t17):
     return np.moveaxis(
         np.array(
             [
-                [c7 * c9 * c17 + s7 * sa * s17 + c7 * s9 * ca * s17, c7 * c9 * s17 - s7 * sa * c17 - c7 * s9 * ca * c17, -s7 * ca + c7 * s9 * sa],
+                [
+                    c7 * c9 * c17 + s7 * sa * s17 + c7 * s9 * ca * s17,
+                    c7 * c9 * s17 - s7 * sa * c17 - c7 * s9 * ca * c17,
+                    -s7 * ca + c7 * s9 * sa,
+                ],
                 [s9 * c17 - c9 * ca * s17, s9 * s17 + c9 * ca * c17, -c9 * sa],
-                [s7 * c9 * c17 - c7 * sa * s17 + s7 * s9 * ca * s17, s7 * c9 * s17 + c7 * sa * c17 - s7 * s9 * ca * c17, c7 * ca + s7 * s9 * sa],
+                [
+                    s7 * c9 * c17 - c7 * sa * s17 + s7 * s9 * ca * s17,
+                    s7 * c9 * s17 + c7 * sa * c17 - s7 * s9 * ca * c17,
+                    c7 * ca + s7 * s9 * sa,
+                ],
             ]
         ),
         (0, 1),
@@ -79,9 +87,17 @@ def eq48_left_foot_rotation(t8, t10, t12, t14, t16, t18):
     return np.moveaxis(
         np.array(
             [
-                [c8 * c10 * c18 - s8 * sb * s18 + c8 * s10 * cb * s18, c8 * c10 * s18 + s8 * sb * c18 - c8 * s10 * cb * c18, -s8 * cb - c8 * s10 * sb],
+                [
+                    c8 * c10 * c18 - s8 * sb * s18 + c8 * s10 * cb * s18,
+                    c8 * c10 * s18 + s8 * sb * c18 - c8 * s10 * cb * c18,
+                    -s8 * cb - c8 * s10 * sb,
+                ],
                 [s10 * c18 - c10 * cb * s18, s10 * s18 + c10 * cb * c18, c10 * sb],
-                [s8 * c10 * c18 + c8 * sb * s18 + s8 * s10 * cb * s18, s8 * c10 * s18 - c8 * sb * c18 - s8 * s10 * cb * c18, c8 * cb - s8 * s10 * sb],
+                [
+                    s8 * c10 * c18 + c8 * sb * s18 + s8 * s10 * cb * s18,
+                    s8 * c10 * s18 - c8 * sb * c18 - s8 * s10 * cb * c18,
+                    c8 * cb - s8 * s10 * sb,
+                ],
             ]
         ),
         (0, 1),
@@ -119,8 +135,16 @@ def eq59_pelvis_rotation_in_left_foot(t8, t10, t12, t14, t16, t18):
     return np.moveaxis(
         np.array(
             [
-                [c8 * c10 * c18 - s8 * sb * s18 + c8 * s10 * cb * s18, s10 * c18 - c10 * cb * s18, s8 * c10 * c18 + c8 * sb * s18 + s8 * s10 * cb * s18],
-                [c8 * c10 * s18 + s8 * sb * c18 - c8 * s10 * cb * c18, s10 * s18 + c10 * cb * c18, s8 * c10 * s18 - c8 * sb * c18 - s8 * s10 * cb * c18],
+                [
+                    c8 * c10 * c18 - s8 * sb * s18 + c8 * s10 * cb * s18,
+                    s10 * c18 - c10 * cb * s18,
+                    s8 * c10 * c18 + c8 * sb * s18 + s8 * s10 * cb * s18,
+                ],
+                [
+                    c8 * c10 * s18 + s8 * sb * c18 - c8 * s10 * cb * c18,
+                    s10 * s18 + c10 * cb * c18,
+                    s8 * c10 * s18 - c8 * sb * c18 - s8 * s10 * cb * c18,
+                ],
                 [-s8 * cb - c8 * s10 * sb, c10 * sb, c8 * cb - s8 * s10 * sb],
             ]
         ),

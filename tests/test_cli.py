@@ -8,6 +8,7 @@ import json
 
 import numpy as np
 import pytest
+
 from test_rbt import GOOD
 
 
@@ -210,8 +211,11 @@ def test_fk_to_rpy_pipeline(cli):
 def test_python_dash_m_and_entry_point_agree(cli):
     import shutil
     import subprocess
+    import sys
+    from pathlib import Path
 
-    exe = shutil.which("bioloidctl")
+    beside = Path(sys.executable).parent / "bioloidctl"
+    exe = str(beside) if beside.exists() else shutil.which("bioloidctl")
     if exe is None:
         pytest.skip("the bioloidctl entry point is not installed in this environment")
     a = subprocess.run([exe, "fk", "--format", "json"], capture_output=True, text=True, timeout=60).stdout

@@ -2,10 +2,10 @@
 
 from __future__ import annotations
 
-import closed_forms as CF
 import numpy as np
 import pytest
 
+import closed_forms as CF
 from bioloidctl.kinematics import chains as C
 from bioloidctl.kinematics import fk, tree_of
 from bioloidctl.kinematics.legs import LEG_IDS, leg_pose
@@ -176,8 +176,12 @@ def test_vectors_random():
     T = C.RIGHT_ARM.end(d([52.75, -59.28, -38.11]))
     assert np.allclose(
         T,
-        [[-0.128623, 0, 0.991694, -96.899527], [-0.789390, 0.605294, -0.102384, 116.541993],
-         [-0.600266, -0.796002, -0.077854, 88.620591], [0, 0, 0, 1]],
+        [
+            [-0.128623, 0, 0.991694, -96.899527],
+            [-0.789390, 0.605294, -0.102384, 116.541993],
+            [-0.600266, -0.796002, -0.077854, 88.620591],
+            [0, 0, 0, 1],
+        ],
         atol=1e-6,
     )
     assert np.allclose(P(C.LEFT_ARM.end(d([-126.38, -55.64, -28.07]))), [118.258663, -92.806627, 68.372955], atol=1e-6)
@@ -185,8 +189,12 @@ def test_vectors_random():
     assert np.allclose(P(f["PrDr11"]), [46.932157, -32.600334, 105.916070], atol=1e-6)
     assert np.allclose(
         f["PrDr12"],
-        [[0.985563, 0.162369, -0.047969, 42.142268], [0.071712, -0.143687, 0.987022, -28.361576],
-         [0.153369, -0.976212, -0.153256, 134.714332], [0, 0, 0, 1]],
+        [
+            [0.985563, 0.162369, -0.047969, 42.142268],
+            [0.071712, -0.143687, 0.987022, -28.361576],
+            [0.153369, -0.976212, -0.153256, 134.714332],
+            [0, 0, 0, 1],
+        ],
         atol=1e-6,
     )
     f = C.RIGHT_LEG.frames(d([-32.33, -32.98, -96.84, -79.13, -2.98, 57.99]))
@@ -227,8 +235,9 @@ def test_fast_leg_fk_equals_chain(rng, side, frame):
     one = leg_pose(q[3], side, frame)
     assert one.shape == (4, 4)
     assert np.abs(one - chain.frames(q[3])[name]).max() < 1e-12
-    grid = leg_pose(q[:12].reshape(3, 4, 6), side, frame)
+    grid = leg_pose(q[:12].reshape(3, 4, 6), side, frame)  # the small-batch path
     assert grid.shape == (3, 4, 4, 4)
+    assert np.abs(grid.reshape(12, 4, 4) - chain.frames(q[:12])[name]).max() < 1e-12
 
 
 def test_fast_leg_fk_rejects_bad_shapes():
@@ -247,10 +256,14 @@ def test_part_tree_fk_equals_chain_fk(rng, robot):
         return np.radians(q[:, [ids.index(i) for i in chain.motor_ids]])
 
     pairs = [
-        ("r_hand", C.RIGHT_ARM, "BrDr6"), ("l_hand", C.LEFT_ARM, "BrIz6"),
-        ("r_ankle", C.RIGHT_LEG, "PrDr11"), ("r_foot", C.RIGHT_LEG, "PrDr12"),
-        ("l_ankle", C.LEFT_LEG, "PrIz11"), ("l_foot", C.LEFT_LEG, "PrIz12"),
-        ("j13", C.RIGHT_LEG, "PrDr7"), ("j14", C.LEFT_LEG, "PrIz7"),
+        ("r_hand", C.RIGHT_ARM, "BrDr6"),
+        ("l_hand", C.LEFT_ARM, "BrIz6"),
+        ("r_ankle", C.RIGHT_LEG, "PrDr11"),
+        ("r_foot", C.RIGHT_LEG, "PrDr12"),
+        ("l_ankle", C.LEFT_LEG, "PrIz11"),
+        ("l_foot", C.LEFT_LEG, "PrIz12"),
+        ("j13", C.RIGHT_LEG, "PrDr7"),
+        ("j14", C.LEFT_LEG, "PrIz7"),
     ]
     for name, chain, frame in pairs:
         ref, T = res[name]

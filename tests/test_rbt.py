@@ -6,12 +6,12 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from conftest import ROOT
 
 from bioloidctl import model
 from bioloidctl.errors import RbtParseError
 from bioloidctl.kinematics import fk
 from bioloidctl.model import rbt
+from conftest import ROOT
 
 GOOD = """<?xml version="1.0" encoding="utf-8"?>
 <RobotInfo>
@@ -59,7 +59,24 @@ def test_builtin_general_section(robot):
     assert [n.culture for n in robot.names] == [None, "kor"]
     assert robot.motor_ids == tuple(range(1, 19))
     assert [robot.motor(i).init for i in robot.motor_ids] == [
-        205, 818, 251, 772, 512, 512, 358, 666, 512, 512, 475, 549, 437, 587, 549, 475, 512, 512
+        205,
+        818,
+        251,
+        772,
+        512,
+        512,
+        358,
+        666,
+        512,
+        512,
+        475,
+        549,
+        437,
+        587,
+        549,
+        475,
+        512,
+        512,
     ]
     assert robot.mirror.pairs()[0] == (1, 2)
     assert robot.ik_module == "PremiumHumanoidA.dll"
@@ -100,9 +117,18 @@ def test_tolerated_quirks(mutate):
 
 
 CASES = {
-    "t11": (GOOD.replace('T="1 0 0 50 0 1 0 0 0 0 1 0"', 'T="1 0 0 50 0 1 0 0 0 1 0"'), r"x.rbt:13: part ax-12 .*T has 11 numbers, expected 12"),
-    "nonrotation": (GOOD.replace('T="1 0 0 40 0 1 0 0 0 0 1 0"', 'T="2 0 0 40 0 1 0 0 0 0 1 0"'), r"x.rbt:14: part f3 .*not a proper rotation"),
-    "reflection": (GOOD.replace('T="1 0 0 40 0 1 0 0 0 0 1 0"', 'T="-1 0 0 40 0 1 0 0 0 0 1 0"'), r"not a proper rotation"),
+    "t11": (
+        GOOD.replace('T="1 0 0 50 0 1 0 0 0 0 1 0"', 'T="1 0 0 50 0 1 0 0 0 1 0"'),
+        r"x.rbt:13: part ax-12 .*T has 11 numbers, expected 12",
+    ),
+    "nonrotation": (
+        GOOD.replace('T="1 0 0 40 0 1 0 0 0 0 1 0"', 'T="2 0 0 40 0 1 0 0 0 0 1 0"'),
+        r"x.rbt:14: part f3 .*not a proper rotation",
+    ),
+    "reflection": (
+        GOOD.replace('T="1 0 0 40 0 1 0 0 0 0 1 0"', 'T="-1 0 0 40 0 1 0 0 0 0 1 0"'),
+        r"not a proper rotation",
+    ),
     "nan": (GOOD.replace('T="1 0 0 40 0 1 0 0 0 0 1 0"', 'T="1 0 0 nan 0 1 0 0 0 0 1 0"'), r"non-finite"),
     "word": (GOOD.replace('T="1 0 0 40 0 1 0 0 0 0 1 0"', 'T="1 0 0 x 0 1 0 0 0 0 1 0"'), r"non-number 'x'"),
     "broken": (GOOD.replace("</Object3D>", ""), r"not well-formed XML"),
@@ -130,7 +156,10 @@ def test_validate_collects_every_problem():
         .replace('T="1 0 0 40 0 1 0 0 0 0 1 0"', 'T="2 0 0 40 0 1 0 0 0 0 1 0"')
         .replace("<Left>2</Left>", "<Left>7</Left>")
         .replace('init="600"', 'init="1100"')
-        .replace('<Motor id="2" model="AX-12+" init="1100"></Motor>', '<Motor id="2" model="AX-12+" init="1100"></Motor>\n<Motor id="2"></Motor>')
+        .replace(
+            '<Motor id="2" model="AX-12+" init="1100"></Motor>',
+            '<Motor id="2" model="AX-12+" init="1100"></Motor>\n<Motor id="2"></Motor>',
+        )
         .replace('id="2" type="horn"', 'id="9" type="horn"')
     )
     probs = rbt.validate_bytes(text.encode(), "y.rbt")
@@ -176,10 +205,15 @@ def test_write_is_atomic(tmp_path, robot):
 
 def test_entity_bomb_does_not_expand_in_a_subprocess(tmp_path):
     """Belt and braces: a billion-laughs file fails fast and small."""
-    lol = '<!ENTITY l0 "lol">' + "".join(f'<!ENTITY l{i} "{("&l%d;" % (i - 1)) * 10}">' for i in range(1, 10))
+    lol = '<!ENTITY l0 "lol">' + "".join('<!ENTITY l{} "{}">'.format(i, f"&l{i - 1};" * 10) for i in range(1, 10))
     p = tmp_path / "bomb.rbt"
-    p.write_text(f'<?xml version="1.0"?><!DOCTYPE RobotInfo [{lol}]><RobotInfo><General><Name>&l9;</Name></General></RobotInfo>')
-    code = "import sys; from bioloidctl.model import rbt\ntry:\n rbt.read(sys.argv[1])\nexcept Exception as e: print(type(e).__name__)"
+    p.write_text(
+        f'<?xml version="1.0"?><!DOCTYPE RobotInfo [{lol}]><RobotInfo><General><Name>&l9;</Name></General></RobotInfo>'
+    )
+    code = (
+        "import sys; from bioloidctl.model import rbt\n"
+        "try:\n rbt.read(sys.argv[1])\nexcept Exception as e: print(type(e).__name__)"
+    )
     out = subprocess.run([sys.executable, "-c", code, str(p)], capture_output=True, text=True, timeout=30)
     assert out.stdout.strip() == "RbtParseError"
 

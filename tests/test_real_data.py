@@ -3,10 +3,10 @@
 from __future__ import annotations
 
 import numpy as np
-from conftest import data_file
 
 from bioloidctl.kinematics import fk
 from bioloidctl.model.pose import deg_from_position
+from conftest import data_file
 
 
 def read_pages(path):

@@ -15,7 +15,9 @@ def test_composition_is_rx_rz_ry(rng):
 
 def test_round_trip_in_range(rng):
     n = 10_000
-    a = np.stack([rng.uniform(-np.pi, np.pi, n), rng.uniform(-np.pi / 2, np.pi / 2, n), rng.uniform(-np.pi, np.pi, n)], -1)
+    a = np.stack(
+        [rng.uniform(-np.pi, np.pi, n), rng.uniform(-np.pi / 2, np.pi / 2, n), rng.uniform(-np.pi, np.pi, n)], -1
+    )
     b = matrix_to_pry(pry_to_matrix(a))
     assert np.abs(b - a).max() < 1e-12
     assert np.abs(pry_to_matrix(b) - pry_to_matrix(a)).max() < 1e-15

@@ -28,15 +28,37 @@ from bioloidctl.model.robot import FrameDef, Mirror, Motor, Name, Part, Robot, t
 INIT = [205, 818, 251, 772, 512, 512, 358, 666, 512, 512, 475, 549, 437, 587, 549, 475, 512, 512]
 # The report's hand-measured limits (degrees), with id 15's "49" read as 99 (kinematics.md §11).
 LIMITS = {
-    1: (-150, 150), 2: (-150, 150), 3: (-100, 90), 4: (-90, 100), 5: (-100, 100), 6: (-100, 100),
-    7: (-95, 10), 8: (-10, 95), 9: (-73, 50), 10: (-50, 73), 11: (-128, 23), 12: (-23, 128),
-    13: (-142, 0), 14: (0, 142), 15: (-23, 99), 16: (-99, 23), 17: (-54, 74), 18: (-74, 54),
+    1: (-150, 150),
+    2: (-150, 150),
+    3: (-100, 90),
+    4: (-90, 100),
+    5: (-100, 100),
+    6: (-100, 100),
+    7: (-95, 10),
+    8: (-10, 95),
+    9: (-73, 50),
+    10: (-50, 73),
+    11: (-128, 23),
+    12: (-23, 128),
+    13: (-142, 0),
+    14: (0, 142),
+    15: (-23, 99),
+    16: (-99, 23),
+    17: (-54, 74),
+    18: (-74, 54),
 }
 # Report frame (chain step) → the project's frame name, where the report names one.
 NAMES = {
-    "BrDr0": "r_shoulder", "BrIz0": "l_shoulder", "BrDr6": "r_hand", "BrIz6": "l_hand",
-    "PrDr0": "r_hip", "PrIz0": "l_hip", "PrDr11": "r_ankle", "PrIz11": "l_ankle",
-    "PrDr12": "r_foot", "PrIz12": "l_foot",
+    "BrDr0": "r_shoulder",
+    "BrIz0": "l_shoulder",
+    "BrDr6": "r_hand",
+    "BrIz6": "l_hand",
+    "PrDr0": "r_hip",
+    "PrIz0": "l_hip",
+    "PrDr11": "r_ankle",
+    "PrIz11": "l_ankle",
+    "PrDr12": "r_foot",
+    "PrIz12": "l_foot",
 }
 TORSO_T = (0.0, 0.0, 1.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0, 1.0, 0.0, 302.5)  # as RoboPlus places f51
 
@@ -67,8 +89,12 @@ def limb_parts(chain: C.Chain, side: str) -> tuple[list[FrameDef], Part]:
     child: Part | None = None
     for node in reversed(nodes):
         child = Part(
-            "ax-12", node["T"], node["id"], "body",
-            children=(child,) if child is not None else (), frames=tuple(node["frames"]),
+            "ax-12",
+            node["T"],
+            node["id"],
+            "body",
+            children=(child,) if child is not None else (),
+            frames=tuple(node["frames"]),
         )
     assert child is not None
     return base_frames, child
@@ -77,9 +103,12 @@ def limb_parts(chain: C.Chain, side: str) -> tuple[list[FrameDef], Part]:
 def build() -> Robot:
     motors = tuple(
         Motor(
-            i, "AX-12+", INIT[i - 1],
+            i,
+            "AX-12+",
+            INIT[i - 1],
             axis="+z" if sign > 0 else "-z",
-            min_deg=float(LIMITS[i][0]), max_deg=float(LIMITS[i][1]),
+            min_deg=float(LIMITS[i][0]),
+            max_deg=float(LIMITS[i][1]),
         )
         for chain in (C.RIGHT_ARM, C.LEFT_ARM, C.RIGHT_LEG, C.LEFT_LEG)
         for i, sign in zip(chain.motor_ids, chain.signs)
@@ -96,7 +125,9 @@ def build() -> Robot:
         frames=(FrameDef("pelvis", base=True), *rl_frames, *ll_frames),
     )
     torso = Part(
-        "f51", TORSO_T, children=(ra, la, pelvis),
+        "f51",
+        TORSO_T,
+        children=(ra, la, pelvis),
         frames=(FrameDef("torso", base=True), *ra_frames, *la_frames),
     )
     return Robot(
@@ -111,7 +142,10 @@ def build() -> Robot:
 
 def main() -> None:
     text = rbt.dumps(build())
-    for path in (ROOT / "src/bioloidctl/model/data/premium_humanoid_a.rbt", ROOT / "examples/rbt/premium_humanoid_a.rbt"):
+    for path in (
+        ROOT / "src/bioloidctl/model/data/premium_humanoid_a.rbt",
+        ROOT / "examples/rbt/premium_humanoid_a.rbt",
+    ):
         path.parent.mkdir(parents=True, exist_ok=True)
         path.write_text(text, encoding="utf-8")
         print(f"wrote {path.relative_to(ROOT)}", file=sys.stderr)

@@ -9,8 +9,9 @@ import json
 import math
 import re
 import sys
+from collections.abc import Callable, Iterable, Iterator
 from enum import Enum
-from typing import Any, Callable, Iterable, Iterator, TypeVar
+from typing import Any, TypeVar
 
 import numpy as np
 import typer

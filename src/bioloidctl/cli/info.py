@@ -36,8 +36,14 @@ def info_command(
     mirror = {a: b for a, b in d["mirror"]} | {b: a for a, b in d["mirror"]}
     for m in d["motors"]:
         t.add_row(
-            str(m["id"]), m["model"], str(m["init"]), f"{m['init_deg']:.3f}", m["axis"],
-            f"{m['min_deg']:g}", f"{m['max_deg']:g}", str(mirror.get(m["id"], "")),
+            str(m["id"]),
+            m["model"],
+            str(m["init"]),
+            f"{m['init_deg']:.3f}",
+            m["axis"],
+            f"{m['min_deg']:g}",
+            f"{m['max_deg']:g}",
+            str(mirror.get(m["id"], "")),
         )
     con.print(t)
     if d["lengths_mm"]:

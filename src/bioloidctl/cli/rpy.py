@@ -11,7 +11,17 @@ from ..errors import UsageError
 from ..kinematics import matrix_to_pry, pry_to_matrix
 from ..kinematics.rpy import GIMBAL_EPS
 from ..kinematics.transforms import is_rotation
-from .common import Format, emit_csv, emit_json, emit_jsonl, handle_errors, parse_json_line, parse_numbers, read_lines, stdout_console
+from .common import (
+    Format,
+    emit_csv,
+    emit_json,
+    emit_jsonl,
+    handle_errors,
+    parse_json_line,
+    parse_numbers,
+    read_lines,
+    stdout_console,
+)
 
 
 def _convert(vals: list[float], where: str) -> dict[str, Any]:
@@ -90,6 +100,9 @@ def rpy_command(
         for it in items:
             p = it["pry_deg"]
             M = np.asarray(it["matrix"])
-            con.print(f"pitch {p[0]:.6f}°  roll {p[1]:.6f}°  yaw {p[2]:.6f}°" + ("  (gimbal lock)" if it.get("gimbal_lock") else ""))
+            con.print(
+                f"pitch {p[0]:.6f}°  roll {p[1]:.6f}°  yaw {p[2]:.6f}°"
+                + ("  (gimbal lock)" if it.get("gimbal_lock") else "")
+            )
             for row in M:
                 con.print("  " + "  ".join(f"{v:10.6f}" for v in row))

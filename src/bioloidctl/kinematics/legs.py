@@ -17,6 +17,8 @@ allocation of temporaries would otherwise dominate). Equal to the elementary cha
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 from numpy.typing import ArrayLike
 
@@ -30,6 +32,8 @@ LEG_IDS = {"r": (7, 9, 11, 13, 15, 17), "l": (8, 10, 12, 14, 16, 18)}
 
 _L5, _L6, _L7, _L8, _L9 = (LENGTHS[k] for k in ("L5", "L6", "L7", "L8", "L9"))
 CHUNK = 8192
+#: Batches up to this size take the scalar path (lower latency than the chunked kernel).
+SMALL = 16
 # M T M negates these entries of the row-major 4x4 (rows 0..2 flattened): (0,1) (0,2) (0,3) (1,0) (2,0)
 _MIRROR_ROWS = (1, 2, 3, 4, 8)
 # ankle frame 11 from foot frame 12: columns (x11, y11, z11) = (−y12, −x12, −z12)
@@ -71,6 +75,10 @@ def leg_pose(q_rad: ArrayLike, side: str = "r", frame: str = "foot", out: Array 
         if out.shape != batch + (4, 4) or not out.flags.c_contiguous:
             raise ValueError(f"out must be a C-contiguous array of shape {batch + (4, 4)}")
         res = out.reshape(n, 4, 4)
+    if n <= SMALL:
+        for i in range(n):
+            res[i] = _scalar(flat[i], side == "l", frame == "ankle")
+        return res.reshape(batch + (4, 4))
     res[:, 3, :3] = 0.0
     res[:, 3, 3] = 1.0
     ws = _Workspace(min(CHUNK, max(n, 1)))
@@ -190,3 +198,41 @@ def _kernel(q: Array, out: Array, ws: _Workspace, mirror: bool, ankle: bool) -> 
             for r in (0, 1, 4, 5, 8, 9):
                 np.negative(O[r], out=O[r])
     np.copyto(out.reshape(-1, 16)[:, :12], O.T)
+
+
+def _scalar(q: Array, mirror: bool, ankle: bool) -> Array:
+    """One pose with Python floats: the same closed form as :func:`_kernel` (latency path)."""
+    sg = -1.0 if mirror else 1.0
+    t7, t9, t11, t13, t15, t17 = (sg * float(v) for v in q)
+    t7 += math.pi / 4.0
+    s7, c7 = math.sin(t7), math.cos(t7)
+    s9, c9 = math.sin(t9), math.cos(t9)
+    s11, c11 = math.sin(t11), math.cos(t11)
+    s13, c13 = math.sin(t13), math.cos(t13)
+    s17, c17 = math.sin(t17), math.cos(t17)
+    al = t11 - t13 - t15
+    sa, ca = math.sin(al), math.cos(al)
+    C00 = c9 * c17 + s9 * ca * s17
+    C01 = c9 * s17 - s9 * ca * c17
+    C02 = s9 * sa
+    r0 = (c7 * C00 + s7 * sa * s17, c7 * C01 - s7 * sa * c17, c7 * C02 - s7 * ca)
+    r1 = (s9 * c17 - c9 * ca * s17, s9 * s17 + c9 * ca * c17, -c9 * sa)
+    r2 = (s7 * C00 - c7 * sa * s17, s7 * C01 + c7 * sa * c17, s7 * C02 + c7 * ca)
+    X0 = _L7 * (1.0 + c13) - _L8 * s13
+    Y0 = _L8 * (1.0 - c13) - _L7 * s13
+    a1 = c11 * X0 - s11 * Y0
+    b1 = s11 * X0 + c11 * Y0
+    u = s9 * a1
+    p = [c7 * u + s7 * b1 - _L5, -(c9 * a1 + _L6), s7 * u - c7 * b1]
+    T = np.array([[*r0, 0.0], [*r1, 0.0], [*r2, 0.0], [0.0, 0.0, 0.0, 1.0]])
+    if ankle:
+        T[:3, :3] = -T[:3, [1, 0, 2]]
+    else:
+        p = [p[0] - _L9 * r0[1], p[1] - _L9 * r1[1], p[2] - _L9 * r2[1]]
+    T[:3, 3] = p
+    if mirror:
+        T[0, 1:] *= -1.0
+        T[1:3, 0] *= -1.0
+        if ankle:
+            T[:3, :2] *= -1.0
+    return T

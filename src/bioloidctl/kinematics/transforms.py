@@ -121,7 +121,10 @@ class SinCosWorkspace:
 
 
 def sincos_into(theta: Array, s: Array, c: Array, ws: SinCosWorkspace) -> None:
-    """``s[:] = sin θ``, ``c[:] = cos θ`` for ``|θ|`` ≲ 100 rad (error grows as |θ|·1e-16), using the buffers of ``ws``."""
+    """``s[:] = sin θ``, ``c[:] = cos θ`` using the buffers of ``ws``.
+
+    Accurate to a few ulp for ``|θ|`` ≲ 100 rad (the error grows as |θ|·1e-16).
+    """
     u, r, r2, sr, z, idx = ws.u, ws.r, ws.r2, ws.sr, ws.z, ws.idx
     np.multiply(theta, _TABLE_SCALE, out=u)
     u += _MAGIC

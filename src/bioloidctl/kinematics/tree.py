@@ -66,8 +66,14 @@ class TreeKinematics:
             ax = axes.get(part.motor_id, "+z") if joint >= 0 else "+z"
             parts.append(
                 PartInfo(
-                    part.name, parent, part.matrix, joint, "xyz".index(ax[1]), -1.0 if ax[0] == "-" else 1.0,
-                    part.motor_id, part.motor_type,
+                    part.name,
+                    parent,
+                    part.matrix,
+                    joint,
+                    "xyz".index(ax[1]),
+                    -1.0 if ax[0] == "-" else 1.0,
+                    part.motor_id,
+                    part.motor_type,
                 )
             )
             inherited = base_above[parent] if parent >= 0 else "world"
@@ -77,7 +83,9 @@ class TreeKinematics:
                 frames[f.name] = FrameInfo(f.name, idx, f.matrix, f.base, ref)
             base_above.append(own_base or inherited)
             if part.motor_id is not None and joint >= 0:
-                frames.setdefault(f"j{part.motor_id}", FrameInfo(f"j{part.motor_id}", idx, np.eye(4), False, base_above[idx]))
+                frames.setdefault(
+                    f"j{part.motor_id}", FrameInfo(f"j{part.motor_id}", idx, np.eye(4), False, base_above[idx])
+                )
             frames[f"part:{idx}"] = FrameInfo(f"part:{idx}", idx, np.eye(4), False, base_above[idx])
             for c in part.children:
                 visit(c, idx)
@@ -144,7 +152,9 @@ class TreeKinematics:
                 out[f.name] = poses[f.part] @ f.offset
         return out
 
-    def relative(self, names: list[str], q_rad: Array, relative_to: str | dict[str, str] | None = None) -> dict[str, tuple[str, Array]]:
+    def relative(
+        self, names: list[str], q_rad: Array, relative_to: str | dict[str, str] | None = None
+    ) -> dict[str, tuple[str, Array]]:
         """``{frame: (reference, T_ref_frame (..., 4, 4))}``.
 
         ``relative_to``: one reference for all, a per-frame mapping, or ``None`` for each

@@ -5,8 +5,8 @@ A joint vector is ``(..., n)`` degrees in :attr:`Robot.motor_ids` order.
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from dataclasses import dataclass
-from typing import Mapping
 
 import numpy as np
 
@@ -34,7 +34,9 @@ def _index(robot: Robot, motor_id: int, where: str) -> int:
     try:
         return ids.index(int(motor_id))
     except ValueError:
-        raise UsageError(f"id {motor_id} is not a motor of {robot.name!r} (ids: {ids[0]}…{ids[-1]})", where=where) from None
+        raise UsageError(
+            f"id {motor_id} is not a motor of {robot.name!r} (ids: {ids[0]}…{ids[-1]})", where=where
+        ) from None
 
 
 def from_angles(robot: Robot, angles_deg: Mapping[int, float], where: str = "angles") -> np.ndarray:

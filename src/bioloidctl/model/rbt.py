@@ -29,7 +29,9 @@ from .robot import AXES, FrameDef, Mirror, Motor, Name, Part, Robot, tuple_of
 MAX_BYTES = 16 * 1024 * 1024
 ROTATION_TOL = 1e-6
 
-_SMART_QUOTES = re.compile(r"=(\s*)[\u201c\u201d\u201e\u2033]([^\u201c\u201d\u201e\u2033\"<>]*)[\u201c\u201d\u201e\u2033]")
+_SMART_QUOTES = re.compile(
+    r"=(\s*)[\u201c\u201d\u201e\u2033]([^\u201c\u201d\u201e\u2033\"<>]*)[\u201c\u201d\u201e\u2033]"
+)
 
 
 @dataclass(frozen=True)
@@ -79,7 +81,11 @@ def _load_xml(data: bytes, source: str | None) -> etree._Element:
     text = _SMART_QUOTES.sub(lambda m: f'={m.group(1)}"{m.group(2)}"', text)
     text = re.sub(r"^\s*<\?xml[^>]*\?>", "", text)
     parser = etree.XMLParser(
-        resolve_entities=False, no_network=True, load_dtd=False, dtd_validation=False, huge_tree=False,
+        resolve_entities=False,
+        no_network=True,
+        load_dtd=False,
+        dtd_validation=False,
+        huge_tree=False,
         remove_comments=True,
     )
     try:
@@ -266,7 +272,7 @@ def _parse(data: bytes, source: str | None, collect: bool) -> tuple[Robot | None
             ik_module = ik.text.strip()
         le = general.find("Lengths")
         if le is not None:
-            for key, val in le.attrib.items():
+            for key in le.attrib:
                 f = _float_attr(le, key, col, "lengths")
                 if f is not None:
                     lengths.append((key, f))
@@ -378,12 +384,16 @@ def check_model(robot: Robot) -> list[Problem]:
                 )
             part_ids[part.motor_id] = part
             if part.motor_id not in seen:
-                out.append(Problem(f"part {part.name} has id {part.motor_id}, which is not a declared <Motor>", part.line))
+                out.append(
+                    Problem(f"part {part.name} has id {part.motor_id}, which is not a declared <Motor>", part.line)
+                )
         elif part.motor_type is not None:
             out.append(Problem(f"part {part.name} has type={part.motor_type} but no motor id", part.line))
         for f in part.frames:
             if f.name in frame_names:
-                out.append(Problem(f"frame {f.name} is defined twice (first at line {frame_names[f.name].line})", f.line))
+                out.append(
+                    Problem(f"frame {f.name} is defined twice (first at line {frame_names[f.name].line})", f.line)
+                )
             frame_names[f.name] = f
     for mid, m in seen.items():
         if mid not in part_ids and robot.parts:

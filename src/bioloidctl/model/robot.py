@@ -6,8 +6,8 @@ compare and hash by value; :attr:`Part.matrix` gives the ``(4, 4)`` array.
 
 from __future__ import annotations
 
+from collections.abc import Iterator
 from dataclasses import dataclass, field
-from typing import Iterator
 
 import numpy as np
 
@@ -89,7 +89,7 @@ class Part:
     T: tuple[float, ...] = IDENTITY_3X4
     motor_id: int | None = None
     motor_type: str | None = None
-    children: tuple["Part", ...] = ()
+    children: tuple[Part, ...] = ()
     frames: tuple[FrameDef, ...] = ()
     line: int | None = field(default=None, compare=False)
 
@@ -157,7 +157,7 @@ class Robot:
             out[i] = (lo if m.min_deg is None else m.min_deg, hi if m.max_deg is None else m.max_deg)
         return out
 
-    def with_limits(self, limits: dict[int, tuple[float, float]]) -> "Robot":
+    def with_limits(self, limits: dict[int, tuple[float, float]]) -> Robot:
         """A copy with the limits of the given motor ids replaced (degrees)."""
         known = set(self.motor_ids)
         for mid in limits:
