@@ -44,13 +44,13 @@ def test_invert(rng):
 
 
 def test_sincos_matches_numpy(rng):
-    x = np.concatenate([rng.uniform(-7, 7, 200_000), rng.uniform(-100, 100, 1000), [0.0, np.pi, -np.pi, 1e-300]])
+    x = np.concatenate(
+        [rng.uniform(-7, 7, 200_000), rng.uniform(-1e4, 1e4, 1000), [0.0, np.pi, -np.pi, np.pi / 2, 1e-300, 1e8]]
+    )
     s, c = sincos(x)
-    assert np.abs(s - np.sin(x)).max() < 2e-14
-    assert np.abs(c - np.cos(x)).max() < 2e-14
-    small = rng.uniform(-7, 7, 50_000)
-    s, c = sincos(small)
-    assert np.abs(s - np.sin(small)).max() < 1e-15
+    assert np.abs(s - np.sin(x)).max() < 1e-15
+    assert np.abs(c - np.cos(x)).max() < 1e-15
+    assert np.all(np.abs(s) <= 1) and np.all(np.abs(c) <= 1)
 
 
 # --- closed forms --------------------------------------------------------------------------------

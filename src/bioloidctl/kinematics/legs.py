@@ -56,7 +56,7 @@ class _Workspace:
 def leg_pose(q_rad: ArrayLike, side: str = "r", frame: str = "foot", out: Array | None = None) -> Array:
     """Pose of a leg's ``"foot"`` (sole, frame 12) or ``"ankle"`` (frame 11) in the pelvis frame.
 
-    ``q_rad``: ``(..., 6)`` radians, the leg's ids in :data:`LEG_IDS` order (|θ| ≲ 100 rad).
+    ``q_rad``: ``(..., 6)`` radians, the leg's ids in :data:`LEG_IDS` order.
     Returns ``(..., 4, 4)``, written into ``out`` (C-contiguous, that shape) when given.
     """
     if side not in ("r", "l"):
