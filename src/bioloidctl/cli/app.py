@@ -6,6 +6,7 @@ import typer
 
 from .. import __version__
 from .fk import fk_command
+from .ik import ik_command
 from .info import info_command, validate_command
 from .rpy import rpy_command
 
@@ -35,6 +36,7 @@ def _root(
 app.command("info")(info_command)
 app.command("validate")(validate_command)
 app.command("fk")(fk_command)
+app.command("ik")(ik_command)
 app.command("rpy")(rpy_command)
 
 

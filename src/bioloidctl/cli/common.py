@@ -155,8 +155,11 @@ def parse_json_line(line: str, where: str) -> Any:
 # --- rendering ---------------------------------------------------------------------------------
 
 
-def clean(x: Any, digits: int = 12) -> Any:
-    """Numbers rounded to ``digits`` decimals (no −0.0), numpy converted to Python, recursively."""
+def clean(x: Any, digits: int = 15) -> Any:
+    """Numbers rounded to ``digits`` decimals (no −0.0), numpy converted to Python, recursively.
+
+    15 decimals keep full precision for values near 1 and drop noise such as 1e-17.
+    """
     if isinstance(x, dict):
         return {k: clean(v, digits) for k, v in x.items()}
     if isinstance(x, (list, tuple)):

@@ -1,0 +1,362 @@
+"""``bioloidctl ik``: inverse kinematics from the command line and in pipelines."""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any, Optional
+
+import numpy as np
+import typer
+from rich.table import Table
+
+from .. import model as model_pkg
+from ..errors import BioloidError, InputError, UsageError
+from ..kinematics import pry_to_matrix, tree_of
+from ..kinematics.solve import IKPlan, walk_legs
+from ..kinematics.transforms import is_rotation
+from ..model import pose as posemod
+from . import options as opt
+from .common import (
+    Format,
+    emit_csv,
+    emit_json,
+    emit_jsonl,
+    err_console,
+    handle_errors,
+    parse_id_values,
+    parse_json_line,
+    parse_numbers,
+    read_lines,
+    stdout_console,
+)
+
+
+def _matrix(vals: Any, where: str) -> np.ndarray:
+    try:
+        a = np.asarray(vals, dtype=np.float64).reshape(-1)
+    except (TypeError, ValueError):
+        raise InputError('"matrix" must be numbers', where=where) from None
+    if a.size not in (9, 12, 16):
+        raise InputError(f'"matrix" needs 9, 12 or 16 numbers, got {a.size}', where=where)
+    T = np.eye(4)
+    if a.size == 9:
+        T[:3, :3] = a.reshape(3, 3)
+    else:
+        T[:3, :] = a.reshape(-1, 4)[:3]
+    if not np.all(np.isfinite(T)) or not is_rotation(T[:3, :3], 1e-6):
+        raise InputError("the matrix is not a proper rotation (within 1e-6)", where=where)
+    return T
+
+
+def _pose(position: Any, pry: Any, matrix: Any, where: str) -> tuple[np.ndarray, bool]:
+    """A target from its parts → (4×4, has orientation)."""
+    if matrix is not None:
+        T = _matrix(matrix, where)
+        if position is not None:
+            T[:3, 3] = _vec(position, 3, "position_mm", where)
+        return T, True
+    if position is None:
+        raise InputError('a target needs "position_mm" (and "pry_deg") or "matrix"', where=where)
+    T = np.eye(4)
+    T[:3, 3] = _vec(position, 3, "position_mm", where)
+    if pry is not None:
+        T[:3, :3] = pry_to_matrix(np.radians(_vec(pry, 3, "pry_deg", where)))
+        return T, True
+    return T, False
+
+
+def _vec(v: Any, n: int, what: str, where: str) -> np.ndarray:
+    try:
+        a = np.asarray(v, dtype=np.float64).reshape(-1)
+    except (TypeError, ValueError):
+        raise InputError(f'"{what}" must be {n} numbers', where=where) from None
+    if a.size != n or not np.all(np.isfinite(a)):
+        raise InputError(f'"{what}" must be {n} finite numbers', where=where)
+    return a
+
+
+def _record_target(obj: Any, frame: str, where: str) -> tuple[np.ndarray, bool, str | None]:
+    """A JSON Lines target → (T, has_rot, reference or None). Accepts ik targets and fk output."""
+    if not isinstance(obj, dict):
+        raise InputError("a target line must be a JSON object", where=where)
+    if "frames" in obj:
+        frames = obj["frames"]
+        if not isinstance(frames, dict) or frame not in frames:
+            raise InputError(f"fk output without frame {frame!r} (run fk with --frames {frame})", where=where)
+        obj = frames[frame]
+        if not isinstance(obj, dict):
+            raise InputError(f"frame {frame!r} is not an object", where=where)
+    T, has_rot = _pose(obj.get("position_mm"), obj.get("pry_deg"), obj.get("matrix"), where)
+    ref = obj.get("relative_to")
+    return T, has_rot, ref if isinstance(ref, str) else None
+
+
+def _seed(robot: Any, text: str | None) -> np.ndarray:
+    if text is None or text == "init":
+        return posemod.init_pose(robot)
+    if text in posemod.NAMED_POSES:
+        return posemod.named_pose(robot, text)
+    base = posemod.init_pose(robot)
+    for mid, v in parse_id_values(text, "--seed").items():
+        base[posemod.from_angles(robot, {mid: 1.0}, "--seed").astype(bool)] = v
+    return base
+
+
+@handle_errors
+def ik_command(
+    chain: str = typer.Option(
+        ..., "--chain", "-c", help="r_leg, l_leg, r_arm, l_arm, legs (walking helper), or FRAME:FRAME."
+    ),
+    frame: Optional[str] = typer.Option(
+        None, "--frame", "-f", help="End frame (legs: r_foot or r_ankle; arms: r_hand)."
+    ),
+    relative_to: Optional[str] = typer.Option(
+        None, "--relative-to", "-r", help="Frame the target is given in (default: pelvis for legs, torso for arms)."
+    ),
+    target: Optional[str] = typer.Option(None, "--target", "-t", help='Target position "x y z" (mm).'),
+    pry: Optional[str] = typer.Option(
+        None, "--pry", help='Target orientation "pitch roll yaw" (deg). Legs default: 0 0 0.'
+    ),
+    matrix: Optional[str] = typer.Option(None, "--matrix", help="Target pose as 16 (or 12, 9) numbers, row-major."),
+    swing: Optional[str] = typer.Option(None, "--swing", help='legs: swing-foot position "x y z" in the support foot.'),
+    swing_pry: Optional[str] = typer.Option(
+        None, "--swing-pry", help='legs: swing-foot "pitch roll yaw" (default 0 0 0).'
+    ),
+    support: str = typer.Option("r_foot", "--support", help="legs: the support foot, r_foot or l_foot."),
+    input: Optional[str] = typer.Option(
+        None,
+        "--input",
+        "-i",
+        help='Batch, JSON Lines: {"position_mm": [...], "pry_deg": [...]}, {"matrix": ...}, or fk output; - = stdin.',
+    ),
+    all_solutions: bool = typer.Option(False, "--all", help="List every in-limit branch (best first)."),
+    seed: Optional[str] = typer.Option(
+        None, "--seed", help='Reference pose that orders the branches: init (default), zero, or "7=-45,13=-30".'
+    ),
+    solver: str = typer.Option("auto", "--solver", help="auto (closed form where it exists), closed, numeric."),
+    model: Optional[Path] = opt.ModelOpt,
+    limits: Optional[Path] = opt.LimitsOpt,
+    fmt: Format = typer.Option(Format.table, "--format", help="Output format."),
+) -> None:
+    """Inverse kinematics: joint angles (and AX-12 positions) that put a frame at a target.
+
+    Legs: the foot (or ankle) pose in the pelvis frame, every branch (knee × ankle roll) within
+    the joint limits, nearest the seed first. Arms: the hand position in the torso frame (an
+    orientation, if given, is checked: arms have 2 orientation DOF). FRAME:FRAME: numeric IK of
+    any chain. An unreachable or limit-blocked target is an error (exit 1); in a batch its line
+    is an {"error": …} object and the exit code is 1 at the end.
+
+    Examples:
+
+      bioloidctl ik --chain r_leg --target "-38.5 -200 10" --pry "0 0 0" --all
+
+      bioloidctl fk --input poses.jsonl --format jsonl | bioloidctl ik --chain r_leg --input - --format jsonl
+
+      bioloidctl ik --chain legs --support r_foot --target "38.5 200 0" --swing "77 0 30"
+    """
+    robot = opt.load_model(model, limits)
+    tree = tree_of(robot)
+    q_seed = _seed(robot, seed)
+    builtin = model_pkg.builtin()
+    same_geometry = robot.parts == builtin.parts and [m.axis for m in robot.motors] == [m.axis for m in builtin.motors]
+    single_given = [n for n, v in (("--target", target), ("--matrix", matrix)) if v is not None]
+    if input is not None and single_given:
+        raise UsageError("--input cannot be combined with --target or --matrix")
+    if input is None and not single_given:
+        raise UsageError('give a target: --target "x y z" [--pry …], --matrix …, or --input FILE|-')
+    if chain == "legs":
+        _legs(robot, tree, target, pry, matrix, swing, swing_pry, support, input, q_seed, all_solutions, fmt)
+        return
+    plan = IKPlan(robot, tree, chain, frame, relative_to, solver, same_geometry)
+    leg = plan.limb is not None and not plan.arm
+    targets: list[tuple[np.ndarray, bool, str]] = []
+    labels: list[str] = []
+    bad: dict[int, str] = {}
+    if input is None:
+        if matrix is not None:
+            T, has_rot = _pose(
+                parse_numbers(target, "--target", (3,)) if target else None,
+                None,
+                parse_numbers(matrix, "--matrix", (9, 12, 16)),
+                "--matrix",
+            )
+        else:
+            assert target is not None
+            T, has_rot = _pose(
+                parse_numbers(target, "--target", (3,)),
+                parse_numbers(pry, "--pry", (3,)) if pry else None,
+                None,
+                "--target",
+            )
+        targets.append((T, has_rot, plan.relative_to))
+        labels.append("target")
+    else:
+        base = "stdin" if input == "-" else input
+        for lineno, line in read_lines(input):
+            where = f"{base}:{lineno}"
+            labels.append(where)
+            try:
+                T, has_rot, ref = _record_target(parse_json_line(line, where), plan.frame, where)
+                targets.append((T, has_rot, ref or plan.relative_to))
+            except BioloidError as exc:
+                bad[len(labels) - 1] = str(exc)
+                targets.append((np.eye(4), True, plan.relative_to))
+    n = len(targets)
+    Tb = np.empty((n, 4, 4))
+    has = np.empty(n, bool)
+    for i, (T, h, ref) in enumerate(targets):
+        if i in bad:
+            Tb[i], has[i] = np.eye(4), True
+            continue
+        try:
+            Tb[i] = plan.to_base(T[None], ref, q_seed)[0]
+        except BioloidError as exc:
+            bad[i] = f"{labels[i]}: {exc}"
+            Tb[i] = np.eye(4)
+        has[i] = h or leg
+    outcomes = plan.solve(Tb, has, q_seed) if n else []
+    records: list[dict[str, Any]] = []
+    errors: list[str] = []
+    for i, o in enumerate(outcomes):
+        if i in bad:
+            rec: dict[str, Any] = {"error": bad[i]}
+            errors.append(bad[i])
+        else:
+            rec = o.record(all_solutions)
+            if leg and not targets[i][1]:
+                rec.setdefault("notes", []).append("no orientation given: the foot is taken flat (pry 0 0 0)")
+            if o.error:
+                errors.append(f"{labels[i]}: {o.error}")
+        rec["solver"] = plan.solver
+        records.append(rec)
+    _render(records, labels, plan.ids, fmt, input is not None, all_solutions, errors)
+
+
+def _render(records, labels, ids, fmt, batch, all_solutions, errors) -> None:
+    if not batch and errors:
+        raise _TargetError(errors[0].removeprefix("target: "))
+    if fmt is Format.json:
+        emit_json(records if batch else records[0])
+    elif fmt is Format.jsonl:
+        emit_jsonl(records)
+    elif fmt is Format.csv:
+        header = ["target", "solution"] + [f"q{m}_deg" for m in ids] + [f"pos{m}" for m in ids]
+        header += ["residual_mm", "residual_deg", "error"]
+        rows = []
+        for i, r in enumerate(records):
+            if "error" in r:
+                rows.append([i, "", *[""] * (2 * len(ids)), "", "", r["error"]])
+                continue
+            sols = r.get("solutions", [r]) if all_solutions else [r]
+            for k, s in enumerate(sols):
+                rows.append(
+                    [
+                        i,
+                        k,
+                        *[s["angles_deg"][str(m)] for m in ids],
+                        *[s["positions"][str(m)] for m in ids],
+                        s["residual_mm"],
+                        s["residual_deg"],
+                        "",
+                    ]
+                )
+        emit_csv(header, rows)
+    else:
+        t = Table(show_edge=False, header_style="bold")
+        for c in ["target", "#"] + [f"id {m}°" for m in ids] + ["resid. mm"]:
+            t.add_column(c, justify="right")
+        for i, r in enumerate(records):
+            if "error" in r:
+                t.add_row(str(i), "", *["" for _ in ids], "error")
+                continue
+            sols = r.get("solutions", [r]) if all_solutions else [r]
+            for k, s in enumerate(sols):
+                t.add_row(str(i), str(k), *[f"{s['angles_deg'][str(m)]:.3f}" for m in ids], f"{s['residual_mm']:.2e}")
+        stdout_console().print(t)
+        for r in records:
+            for note in r.get("notes", []):
+                err_console.print(f"note: {note}", markup=False)
+    if errors:
+        for e in errors[:5]:
+            err_console.print(f"error: {e}", markup=False)
+        raise typer.Exit(1)
+
+
+class _TargetError(BioloidError):
+    pass
+
+
+def _legs(robot, tree, target, pry, matrix, swing, swing_pry, support, input, q_seed, all_solutions, fmt) -> None:
+    if support not in ("r_foot", "l_foot"):
+        raise UsageError(f"--support must be r_foot or l_foot, not {support!r}")
+    items: list[tuple[np.ndarray, np.ndarray]] = []
+    labels: list[str] = []
+    if input is None:
+        if matrix is not None:
+            P, _ = _pose(None, None, parse_numbers(matrix, "--matrix", (9, 12, 16)), "--matrix")
+            if target:
+                P[:3, 3] = parse_numbers(target, "--target", (3,))
+        else:
+            P, _ = _pose(
+                parse_numbers(target or "", "--target", (3,)),
+                parse_numbers(pry or "0 0 0", "--pry", (3,)),
+                None,
+                "--target",
+            )
+        if swing is None:
+            raise UsageError('--chain legs needs --swing "x y z" (the swing foot in the support foot\'s frame)')
+        S, _ = _pose(
+            parse_numbers(swing, "--swing", (3,)),
+            parse_numbers(swing_pry or "0 0 0", "--swing-pry", (3,)),
+            None,
+            "--swing",
+        )
+        items.append((P, S))
+        labels.append("target")
+    else:
+        base = "stdin" if input == "-" else input
+        for lineno, line in read_lines(input):
+            where = f"{base}:{lineno}"
+            obj = parse_json_line(line, where)
+            if (
+                not isinstance(obj, dict)
+                or not isinstance(obj.get("pelvis"), dict)
+                or not isinstance(obj.get("swing"), dict)
+            ):
+                raise InputError('a legs line needs {"pelvis": {...}, "swing": {...}}', where=where)
+            P, _ = _pose(
+                obj["pelvis"].get("position_mm"),
+                obj["pelvis"].get("pry_deg", [0, 0, 0]),
+                obj["pelvis"].get("matrix"),
+                where,
+            )
+            S, _ = _pose(
+                obj["swing"].get("position_mm"),
+                obj["swing"].get("pry_deg", [0, 0, 0]),
+                obj["swing"].get("matrix"),
+                where,
+            )
+            items.append((P, S))
+            labels.append(where)
+    P = np.stack([a for a, _ in items])
+    S = np.stack([b for _, b in items])
+    pairs = walk_legs(robot, tree, P, S, support[0], q_seed)
+    ids = tuple(sorted((7, 8, 9, 10, 11, 12, 13, 14, 15, 16, 17, 18)))
+    records, errors = [], []
+    for i, (a, b) in enumerate(pairs):
+        if a.error or b.error:
+            msg = "; ".join(f"{'right' if o.ids[0] == 7 else 'left'} leg: {o.error}" for o in (a, b) if o.error)
+            records.append({"error": msg})
+            errors.append(f"{labels[i]}: {msg}")
+            continue
+        ang = {**a.record(False)["angles_deg"], **b.record(False)["angles_deg"]}
+        pos = {**a.record(False)["positions"], **b.record(False)["positions"]}
+        rec = {
+            "angles_deg": {str(m): ang[str(m)] for m in ids},
+            "positions": {str(m): pos[str(m)] for m in ids},
+            "residual_mm": max(a.solutions[0].residual_mm, b.solutions[0].residual_mm),
+            "residual_deg": max(a.solutions[0].residual_deg, b.solutions[0].residual_deg),
+            "solver": "closed",
+        }
+        records.append(rec)
+    _render(records, labels, ids, fmt, input is not None, False, errors)
