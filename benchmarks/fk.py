@@ -23,9 +23,11 @@ os.environ.setdefault("OMP_NUM_THREADS", "1")
 os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT / "src"))
+sys.path.insert(0, str(ROOT / "benchmarks"))
 
 import numpy as np  # noqa: E402
 
+import _peers  # noqa: E402
 from bioloidctl import model  # noqa: E402
 from bioloidctl.kinematics import fk  # noqa: E402
 from bioloidctl.kinematics.legs import LEG_IDS, leg_pose  # noqa: E402
@@ -38,26 +40,6 @@ def best(fn, repeat):
         fn()
         times.append(time.perf_counter() - t)
     return min(times)
-
-
-def pin_leg_fk(n: int) -> dict:
-    try:
-        import pinocchio as pin
-    except ImportError:
-        return {"pinocchio": "not installed (pip install pin)"}
-    urdf = ROOT.parent / "shared/data/urdf/bioloid_ros2_typea"
-    files = list(urdf.rglob("*.urdf"))
-    if not files:
-        return {"pinocchio": "no URDF in ../shared/data/urdf"}
-    m = pin.buildModelFromUrdf(str(files[0]))
-    d = m.createData()
-    q = pin.neutral(m)
-    reps = min(n, 20000)
-    t = time.perf_counter()
-    for _ in range(reps):
-        pin.forwardKinematics(m, d, q)
-    dt = time.perf_counter() - t
-    return {"pinocchio_fk_poses_per_s": reps / dt, "pinocchio_us_per_pose": dt / reps * 1e6}
 
 
 def main() -> None:
@@ -94,7 +76,10 @@ def main() -> None:
         "python": platform.python_version(),
         "machine": platform.machine(),
     }
-    res.update(pin_leg_fk(args.n))
+    peer = _peers.pinocchio_fk()
+    res.update(peer)
+    if "pinocchio_fk_poses_per_s" in peer:
+        res["speedup_vs_pinocchio_fk"] = res["leg_fk_poses_per_s"] / peer["pinocchio_fk_poses_per_s"]
     print(json.dumps(res))
 
 

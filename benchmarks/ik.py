@@ -23,9 +23,11 @@ os.environ.setdefault("OMP_NUM_THREADS", "1")
 os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT / "src"))
+sys.path.insert(0, str(ROOT / "benchmarks"))
 
 import numpy as np  # noqa: E402
 
+import _peers  # noqa: E402
 from bioloidctl import model  # noqa: E402
 from bioloidctl.kinematics import tree_of  # noqa: E402
 from bioloidctl.kinematics.ik import leg_ik  # noqa: E402
@@ -42,26 +44,6 @@ def best(fn, repeat=5):
         fn()
         out.append(time.perf_counter() - t)
     return min(out)
-
-
-def peers(targets: np.ndarray) -> dict:
-    res: dict = {}
-    urdf = sorted((ROOT.parent / "shared/data/urdf").rglob("*.urdf"))
-    if not urdf:
-        return {"peers": "no URDF in ../shared/data/urdf"}
-    try:
-        import pinocchio  # noqa: F401
-
-        res["pinocchio"] = "installed; DLS comparison not implemented yet (see the issue note)"
-    except ImportError:
-        res["pinocchio"] = "not installed (pip install pin)"
-    try:
-        import ikpy  # noqa: F401
-
-        res["ikpy"] = "installed; comparison not implemented yet (see the issue note)"
-    except ImportError:
-        res["ikpy"] = "not installed (pip install ikpy)"
-    return res
 
 
 def main() -> None:
@@ -105,7 +87,14 @@ def main() -> None:
         "numeric_ik_median_iterations": float(np.median(res.iterations)),
         "target_leg_ik_solves_per_s": 1_000_000,
     }
-    out.update(peers(T[:100]))
+    pd = _peers.pinocchio_ik()
+    ik = _peers.ikpy_ik()
+    out.update(pd)
+    out.update(ik)
+    if "pinocchio_dls_solves_per_s" in pd:
+        out["speedup_vs_pinocchio_dls"] = out["leg_ik_solves_per_s"] / pd["pinocchio_dls_solves_per_s"]
+    if "ikpy_solves_per_s" in ik:
+        out["speedup_vs_ikpy"] = out["leg_ik_solves_per_s"] / ik["ikpy_solves_per_s"]
     print(json.dumps(out))
 
 
