@@ -47,3 +47,24 @@ class UnreachableError(BioloidError):
 
 class InputError(BioloidError):
     """A malformed record in a batch input (JSON Lines, CSV)."""
+
+
+class ServoError(BioloidError):
+    """A servo bus problem: a dead port, a timeout, a status error bit."""
+
+
+class PortError(ServoError):
+    """The serial port cannot be opened or used."""
+
+
+class ServoTimeoutError(ServoError):
+    """No (valid) status reply within the timeout and retries."""
+
+
+class ServoStatusError(ServoError):
+    """A status reply with error bits set."""
+
+    def __init__(self, message: str, *, servo_id: int, error: int, where: str | None = None) -> None:
+        self.servo_id = servo_id
+        self.error = error
+        super().__init__(message, where=where)

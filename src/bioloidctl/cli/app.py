@@ -9,6 +9,7 @@ from .fk import fk_command
 from .ik import ik_command
 from .info import info_command, validate_command
 from .rpy import rpy_command
+from .servo import servo_app
 
 app = typer.Typer(
     name="bioloidctl",
@@ -38,6 +39,7 @@ app.command("validate")(validate_command)
 app.command("fk")(fk_command)
 app.command("ik")(ik_command)
 app.command("rpy")(rpy_command)
+app.add_typer(servo_app, name="servo")
 
 
 def main() -> None:

@@ -10,18 +10,23 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ..ax12 import deg_from_position, position_from_deg
 from ..errors import JointLimitError, UsageError
-from .robot import DEG_PER_UNIT, POSITION_CENTER, POSITION_MAX, POSITION_MIN, Robot
+from .robot import POSITION_MAX, POSITION_MIN, Robot
 
-
-def deg_from_position(pos: np.ndarray | float) -> np.ndarray:
-    """AX-12 position units → degrees: θ = (pos − 512)·300/1024."""
-    return (np.asarray(pos, dtype=np.float64) - POSITION_CENTER) * DEG_PER_UNIT
-
-
-def position_from_deg(deg: np.ndarray | float) -> np.ndarray:
-    """Degrees → AX-12 position units, rounded to the nearest unit (``int64``)."""
-    return np.rint(np.asarray(deg, dtype=np.float64) / DEG_PER_UNIT + POSITION_CENTER).astype(np.int64)
+__all__ = [
+    "deg_from_position",
+    "position_from_deg",
+    "quantisation_deg",
+    "from_angles",
+    "from_positions",
+    "init_pose",
+    "named_pose",
+    "limit_violations",
+    "check_limits",
+    "from_record",
+    "Violation",
+]
 
 
 def quantisation_deg(deg: np.ndarray | float) -> np.ndarray:

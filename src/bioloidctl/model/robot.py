@@ -11,15 +11,11 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from ..ax12 import DEG_PER_UNIT, POSITION_CENTER, POSITION_MAX, POSITION_MIN
 from ..errors import ModelError
 
 IDENTITY_3X4: tuple[float, ...] = (1.0, 0.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0, 1.0, 0.0)
 
-#: AX-12 position range and the unit conversion θ = (pos − 512)·300/1024 degrees.
-POSITION_MIN = 0
-POSITION_MAX = 1023
-POSITION_CENTER = 512
-DEG_PER_UNIT = 300.0 / 1024.0
 
 AXES = ("+x", "-x", "+y", "-y", "+z", "-z")
 

@@ -1,0 +1,113 @@
+"""Servo-layer benchmark: prints one JSON object.
+
+    python benchmarks/servo.py
+
+Keys: ``pose_write_bytes_18`` (bytes on the wire for an 18-servo pose: one SYNC_WRITE; the
+theoretical minimum is 62), ``pose_write_wire_ms_1mbps`` (10 µs a byte), ``full_state_reads_per_s``
+(an 11-byte state READ of every one of 18 servos, against the in-process simulator, per second of
+full sweeps), ``full_state_reads_per_s_pty`` (the same over a pseudo-terminal to
+``bioloidctl servo emulate`` with return delay 0), ``cpu_us_per_transaction`` (the client's own CPU
+for one READ transaction: encode, write, read, decode, bookkeeping, against a transport that
+answers instantly with a canned reply), ``target_cpu_us_per_transaction``.
+"""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT / "src"))
+
+from bioloidctl.servo import protocol as P  # noqa: E402
+from bioloidctl.servo.bus import Bus  # noqa: E402
+from bioloidctl.servo.pose import checked_goals, send_pose  # noqa: E402
+from bioloidctl.servo.simulator import SimBus  # noqa: E402
+from bioloidctl.servo.transport import SimTransport, open_transport  # noqa: E402
+
+
+class Canned:
+    """A transport that answers every write with the same status packet, instantly."""
+
+    name = "canned"
+
+    def __init__(self, reply: bytes) -> None:
+        self.reply = reply
+        self.buf = b""
+
+    def write(self, data: bytes) -> None:
+        self.buf = self.reply
+
+    def read(self, n: int, timeout: float) -> bytes:
+        out, self.buf = self.buf[:n], self.buf[n:]
+        return out
+
+    def reset_input(self) -> None:
+        self.buf = b""
+
+    def close(self) -> None:
+        pass
+
+
+def main() -> None:
+    sim = SimTransport(SimBus.with_ids(range(1, 19)))
+    bus = Bus(sim)
+    goals = checked_goals({i: 0.0 for i in range(1, 19)}, {})
+    before = sim.written
+    send_pose(bus, goals)
+    pose_bytes = sim.written - before
+
+    t = time.perf_counter()
+    sweeps = 0
+    while time.perf_counter() - t < 1.0:
+        for i in range(1, 19):
+            bus.state(i)
+        sweeps += 1
+    sim_rate = sweeps / (time.perf_counter() - t)
+
+    canned = Bus(Canned(P.status(1, 0, [0x00, 0x02])))
+    n = 50_000
+    t = time.process_time()
+    for _ in range(n):
+        canned.read(1, "present_position")
+    cpu_us = (time.process_time() - t) / n * 1e6
+
+    out = {
+        "pose_write_bytes_18": pose_bytes,
+        "pose_write_wire_ms_1mbps": pose_bytes * 10e-3,
+        "full_state_reads_per_s": sim_rate,
+        "cpu_us_per_transaction": cpu_us,
+        "target_cpu_us_per_transaction": 50,
+    }
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "bioloidctl", "servo", "emulate", "--return-delay-us", "0"],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.DEVNULL,
+        text=True,
+        cwd=ROOT,
+        env={"PYTHONPATH": str(ROOT / "src"), "PATH": "/usr/bin:/bin"},
+    )
+    try:
+        path = proc.stdout.readline().strip()
+        pbus = Bus(open_transport(path), timeout=0.1)
+        t = time.perf_counter()
+        sweeps = 0
+        while time.perf_counter() - t < 1.0:
+            for i in range(1, 19):
+                pbus.state(i)
+            sweeps += 1
+        out["full_state_reads_per_s_pty"] = sweeps / (time.perf_counter() - t)
+        pbus.close()
+    except Exception as exc:  # a machine without pseudo-terminals still gets the other numbers
+        out["full_state_reads_per_s_pty"] = f"not measured: {exc}"
+    finally:
+        proc.terminate()
+        proc.wait(5)
+    print(json.dumps(out))
+
+
+if __name__ == "__main__":
+    main()

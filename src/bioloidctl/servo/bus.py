@@ -1,0 +1,197 @@
+"""The servo bus: transactions with bounded retries, registers by name, SYNC_WRITE, safety.
+
+The bus receives its transport (:mod:`.transport`); it never opens a port itself.
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Iterable
+from dataclasses import dataclass, field
+
+from ..errors import ServoStatusError, ServoTimeoutError, UsageError
+from . import protocol as P
+from .control_table import Register, register
+from .transport import Transport
+
+DEFAULT_TIMEOUT_S = 0.02
+
+
+@dataclass
+class BusStats:
+    transactions: int = 0
+    retries: int = 0
+    tx_bytes: int = 0
+    rx_bytes: int = 0
+    dropped_bytes: int = 0
+
+
+@dataclass
+class Bus:
+    transport: Transport
+    timeout: float = DEFAULT_TIMEOUT_S
+    retries: int = 2
+    stats: BusStats = field(default_factory=BusStats)
+
+    # -- transactions ----------------------------------------------------------------------------
+    def _send(self, data: bytes) -> None:
+        self.transport.write(data)
+        self.stats.tx_bytes += len(data)
+
+    def transaction(
+        self, servo_id: int, instr: int, params: bytes = b"", reply_len: int = 0, reply_id: int | None = None
+    ) -> P.Packet:
+        """Send an instruction to one servo and return its status packet (retrying on timeouts
+        and corrupted replies). Raises :class:`ServoTimeoutError` after the retries.
+        ``reply_id``: the id the reply comes from when it differs (a write of the id register)."""
+        expect = {servo_id} if reply_id is None else {servo_id, reply_id}
+        packet = P.instruction(servo_id, instr, params)
+        want = 6 + reply_len
+        last = "no reply"
+        for attempt in range(self.retries + 1):
+            if attempt:
+                self.stats.retries += 1
+            self.transport.reset_input()
+            self._send(packet)
+            self.stats.transactions += 1
+            dec = P.StreamDecoder()
+            got = bytearray()
+            deadline = time.monotonic() + self.timeout
+            while True:
+                left = deadline - time.monotonic()
+                chunk = self.transport.read(max(want - len(got), 1), max(left, 0.0))
+                if not chunk or (left <= 0 and len(got) > 4 * want + 64):
+                    break  # the read waited until the deadline, or only noise keeps coming
+                self.stats.rx_bytes += len(chunk)
+                got += chunk
+                for pkt in dec.feed(chunk):
+                    if pkt.id in expect and len(pkt.params) == reply_len:
+                        self.stats.dropped_bytes += dec.dropped
+                        return pkt
+                    last = f"unexpected reply from id {pkt.id}"
+            if got and not last.startswith("unexpected"):
+                last = f"invalid reply ({len(got)} bytes: {bytes(got[:12]).hex(' ')}…)"
+            self.stats.dropped_bytes += dec.dropped
+        raise ServoTimeoutError(
+            f"servo {servo_id}: {last} after {self.retries + 1} tries ({P.INSTRUCTIONS.get(instr, instr)})",
+            where=self.transport.name,
+        )
+
+    def _check(self, pkt: P.Packet, what: str) -> P.Packet:
+        if pkt.code:
+            msgs = ", ".join(P.error_messages(pkt.code)) or f"error byte {pkt.code:#04x}"
+            raise ServoStatusError(
+                f"servo {pkt.id}: {msgs} ({what})", servo_id=pkt.id, error=pkt.code, where=self.transport.name
+            )
+        return pkt
+
+    # -- instructions ----------------------------------------------------------------------------
+    def ping(self, servo_id: int) -> int:
+        """The servo's error byte (0 = fine); raises :class:`ServoTimeoutError` if silent."""
+        return self.transaction(servo_id, P.PING).code
+
+    def scan(self, ids: Iterable[int]) -> list[int]:
+        """The ids that answer a PING (one try each, the bus timeout)."""
+        found = []
+        saved = self.retries
+        self.retries = 0
+        try:
+            for i in ids:
+                try:
+                    self.ping(i)
+                    found.append(i)
+                except ServoTimeoutError:
+                    pass
+        finally:
+            self.retries = saved
+        return found
+
+    def read(self, servo_id: int, reg: str | int | Register, strict: bool = False) -> int:
+        """One register's value (by name or address)."""
+        r = reg if isinstance(reg, Register) else register(reg)
+        pkt = self.transaction(servo_id, P.READ, bytes((r.address, r.size)), r.size)
+        if strict:
+            self._check(pkt, f"read {r.name}")
+        return P.value_of(pkt.params)
+
+    def read_block(self, servo_id: int, address: int, length: int) -> bytes:
+        return self.transaction(servo_id, P.READ, bytes((address, length)), length).params
+
+    def _encode(self, r: Register, value: int) -> bytes:
+        if not r.writable:
+            raise UsageError(f"register {r.name} is read-only")
+        if not r.minimum <= int(value) <= r.maximum:
+            raise UsageError(f"{r.name} = {value} is outside {r.minimum}…{r.maximum}")
+        return P.value_bytes(int(value), r.size)
+
+    def write(self, servo_id: int, reg: str | int | Register, value: int) -> None:
+        """Write one register (checked against its range before sending); a broadcast gets no reply."""
+        r = reg if isinstance(reg, Register) else register(reg)
+        data = bytes((r.address,)) + self._encode(r, value)
+        if servo_id == P.BROADCAST:
+            self._send(P.instruction(P.BROADCAST, P.WRITE, data))
+            return
+        reply_id = int(value) if r.name == "id" else None
+        self._check(self.transaction(servo_id, P.WRITE, data, reply_id=reply_id), f"write {r.name}={value}")
+
+    def reg_write(self, servo_id: int, reg: str | int | Register, value: int) -> None:
+        r = reg if isinstance(reg, Register) else register(reg)
+        self._check(
+            self.transaction(servo_id, P.REG_WRITE, bytes((r.address,)) + self._encode(r, value)), f"reg_write {r.name}"
+        )
+
+    def action(self) -> None:
+        """Run the staged REG_WRITEs of every servo (broadcast, no reply)."""
+        self._send(P.instruction(P.BROADCAST, P.ACTION))
+
+    def reset(self, servo_id: int, confirm: bool = False) -> None:
+        """Factory reset (erases the id and baud rate!). Refused unless ``confirm``."""
+        if not confirm:
+            raise UsageError("RESET erases the servo's id and baud rate; confirm with --yes")
+        self._check(self.transaction(servo_id, P.RESET), "reset")
+
+    def sync_write(self, reg: str | int | Register, values: dict[int, int]) -> int:
+        """One SYNC_WRITE of a register to several servos; returns the bytes sent."""
+        r = reg if isinstance(reg, Register) else register(reg)
+        pkt = P.sync_write(r.address, {i: self._encode(r, v) for i, v in values.items()})
+        self._send(pkt)
+        return len(pkt)
+
+    def sync_write_goal_speed(self, values: dict[int, tuple[int, int]]) -> int:
+        """Goal position and moving speed (addresses 30–33) in one SYNC_WRITE."""
+        g, s = register("goal_position"), register("moving_speed")
+        data = {i: self._encode(g, p) + self._encode(s, v) for i, (p, v) in values.items()}
+        pkt = P.sync_write(g.address, data)
+        self._send(pkt)
+        return len(pkt)
+
+    def torque(self, ids: Iterable[int], on: bool) -> None:
+        self.sync_write("torque_enable", {i: int(on) for i in ids})
+
+    def led(self, ids: Iterable[int], on: bool) -> None:
+        self.sync_write("led", {i: int(on) for i in ids})
+
+    def compliance(self, ids: Iterable[int], margin: int | None = None, slope: int | None = None) -> None:
+        ids = list(ids)
+        if margin is not None:
+            self.sync_write("cw_compliance_margin", {i: margin for i in ids})
+            self.sync_write("ccw_compliance_margin", {i: margin for i in ids})
+        if slope is not None:
+            self.sync_write("cw_compliance_slope", {i: slope for i in ids})
+            self.sync_write("ccw_compliance_slope", {i: slope for i in ids})
+
+    def state(self, servo_id: int) -> dict[str, int]:
+        """Present position, speed, load, voltage, temperature, moving (one READ of 36–46)."""
+        b = self.read_block(servo_id, 36, 11)
+        return {
+            "present_position": b[0] | (b[1] << 8),
+            "present_speed": b[2] | (b[3] << 8),
+            "present_load": b[4] | (b[5] << 8),
+            "present_voltage": b[6],
+            "present_temperature": b[7],
+            "registered": b[8],
+            "moving": b[10],
+        }
+
+    def close(self) -> None:
+        self.transport.close()

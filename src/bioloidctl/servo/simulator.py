@@ -1,0 +1,294 @@
+"""A simulated AX-12 bus: register files per id, the AX-12 rules, motion toward the goal.
+
+Good enough for any Dynamixel Protocol 1.0 client (tested with the ROBOTIS DynamixelSDK): PING,
+READ, WRITE, REG_WRITE/ACTION, RESET, SYNC_WRITE; EEPROM/RAM, read-only registers, range and
+angle-limit error bits, torque enable, motion toward the goal at the moving speed, present
+position/speed/load, return delay, status return level. Faults can be injected (dropped or
+corrupted replies). Served in-process (``sim://``) or on a pseudo-terminal (:func:`serve_pty`).
+"""
+
+from __future__ import annotations
+
+import os
+import random
+import select
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field
+
+from . import protocol as P
+from .control_table import AX12, BY_ADDRESS, TABLE_SIZE
+
+#: no-load speed used for "moving speed 0" (no speed control), rpm (AX-12A at 12 V: ~59 rpm)
+MAX_RPM = 59.0
+DEG_PER_UNIT = 300.0 / 1024.0
+
+
+@dataclass
+class Faults:
+    """Probabilities per reply: ``drop`` (no reply), ``corrupt`` (one byte flipped)."""
+
+    drop: float = 0.0
+    corrupt: float = 0.0
+    seed: int = 0
+
+    @classmethod
+    def parse(cls, text: str | None) -> Faults:
+        f = cls()
+        if not text:
+            return f
+        for item in text.split(","):
+            k, _, v = item.partition("=")
+            k = k.strip()
+            if k not in ("drop", "corrupt", "seed"):
+                from ..errors import UsageError
+
+                raise UsageError(f"unknown fault {k!r}; use drop=P,corrupt=P[,seed=N]", where="--fault")
+            setattr(f, k, int(v) if k == "seed" else float(v))
+        return f
+
+
+class SimServo:
+    """One AX-12A: a 50-byte control table and a first-order motion model."""
+
+    def __init__(self, servo_id: int, position: int = 512, clock: Callable[[], float] = time.monotonic) -> None:
+        self.clock = clock
+        self.regs = bytearray(TABLE_SIZE)
+        self._pos = float(position)
+        self._t = clock()
+        self.pending: tuple[int, bytes] | None = None
+        self.factory(servo_id)
+        self._set(36, int(position))
+        self._set(30, int(position))
+
+    def factory(self, servo_id: int = 1) -> None:
+        for r in AX12:
+            if r.default is not None:
+                self._set(r.address, r.default)
+        self._set(2, 24)  # firmware
+        self._set(3, servo_id)
+        self._set(42, 120)  # 12.0 V
+        self._set(43, 32)  # °C
+
+    def _get(self, address: int) -> int:
+        r = BY_ADDRESS.get(address)
+        if r is not None and r.size == 2:
+            return self.regs[address] | (self.regs[address + 1] << 8)
+        return self.regs[address]
+
+    def _set(self, address: int, value: int) -> None:
+        r = BY_ADDRESS.get(address)
+        self.regs[address] = value & 0xFF
+        if r is not None and r.size == 2:
+            self.regs[address + 1] = (value >> 8) & 0xFF
+
+    @property
+    def id(self) -> int:
+        return self.regs[3]
+
+    def update(self) -> None:
+        """Advance the motion model to now."""
+        now = self.clock()
+        dt, self._t = now - self._t, now
+        goal = self._get(30)
+        if not self.regs[24] or dt <= 0:
+            self._set(38, 0)
+            self.regs[46] = 0
+            return
+        speed = self._get(32) & 0x3FF
+        rpm = MAX_RPM if speed == 0 else min(MAX_RPM, speed * 0.111)
+        step = rpm * 6.0 / DEG_PER_UNIT * dt  # units this tick
+        diff = goal - self._pos
+        if abs(diff) <= step:
+            self._pos = float(goal)
+            moving = False
+        else:
+            self._pos += step if diff > 0 else -step
+            moving = True
+        self._set(36, round(self._pos))
+        units = round(rpm / 0.111) if moving else 0
+        self._set(38, (units | (0x400 if diff < 0 else 0)) if moving else 0)
+        self.regs[46] = 1 if moving else 0
+
+    def _write(self, address: int, data: bytes) -> int:
+        """Apply a write; returns the error byte."""
+        end = address + len(data)
+        if not data or end > TABLE_SIZE:
+            return 1 << 6
+        # every byte must belong to a writable register, and values must be in range
+        a = address
+        updates: list[tuple[int, int]] = []
+        while a < end:
+            r = BY_ADDRESS.get(a)
+            if r is None:
+                return 1 << 6
+            if not r.writable:
+                return 1 << 6
+            if r.area == "eeprom" and (self.regs[24] or self.regs[47]):
+                return 1 << 6
+            if a + r.size > end:
+                # writing the low byte of a 2-byte register alone is allowed
+                value = data[a - address] | (self.regs[a + 1] << 8)
+            else:
+                value = data[a - address] if r.size == 1 else data[a - address] | (data[a - address + 1] << 8)
+            if not r.minimum <= value <= r.maximum:
+                return 1 << 3
+            updates.append((a, value))
+            a += r.size
+        err = 0
+        for a, value in updates:
+            if a == 30:
+                self.update()
+                cw, ccw = self._get(6), self._get(8)
+                if not (cw == 0 and ccw == 0) and not cw <= value <= ccw:
+                    err |= 1 << 1
+                    continue
+            if a == 24:
+                self.update()
+            self._set(a, value)
+            if a == 14:
+                self._set(34, value)
+        return err
+
+    def handle(self, pkt: P.Packet) -> bytes | None:
+        """The status reply to an instruction addressed to this servo (or ``None``)."""
+        broadcast = pkt.id == P.BROADCAST
+        level = self.regs[16]
+        sid = self.id  # a RESET replies with the id it had
+        instr = pkt.code
+        err = 0
+        data = b""
+        if instr == P.PING:
+            pass
+        elif instr == P.READ:
+            if len(pkt.params) != 2:
+                err = 1 << 6
+            else:
+                a, n = pkt.params
+                if a + n > TABLE_SIZE or n == 0:
+                    err = 1 << 6
+                else:
+                    self.update()
+                    data = bytes(self.regs[a : a + n])
+        elif instr == P.WRITE:
+            if len(pkt.params) < 2:
+                err = 1 << 6
+            else:
+                err = self._write(pkt.params[0], pkt.params[1:])
+        elif instr == P.REG_WRITE:
+            if len(pkt.params) < 2:
+                err = 1 << 6
+            else:
+                self.pending = (pkt.params[0], bytes(pkt.params[1:]))
+                self.regs[44] = 1
+        elif instr == P.ACTION:
+            if self.pending is not None:
+                err = self._write(*self.pending)
+                self.pending = None
+                self.regs[44] = 0
+        elif instr == P.RESET:
+            self.factory(1)
+            sid = sid if pkt.id != P.BROADCAST else 1
+        else:
+            err = 1 << 6
+        if broadcast:
+            return None
+        if instr == P.PING or (instr == P.READ and level >= 1) or level >= 2:
+            return P.status(sid if instr == P.RESET else self.id, err, data)
+        return None
+
+
+@dataclass
+class SimBus:
+    """Several simulated servos on one bus."""
+
+    servos: dict[int, SimServo] = field(default_factory=dict)
+    faults: Faults = field(default_factory=Faults)
+    return_delay_us: float | None = None
+
+    def __post_init__(self) -> None:
+        self.rng = random.Random(self.faults.seed)
+        self.decoder = P.StreamDecoder()
+
+    @classmethod
+    def with_ids(cls, ids, positions: dict[int, int] | None = None, **kw) -> SimBus:
+        positions = positions or {}
+        return cls({i: SimServo(i, positions.get(i, 512)) for i in ids}, **kw)
+
+    def reply_delay_s(self, servo_id: int) -> float:
+        if self.return_delay_us is not None:
+            return self.return_delay_us * 1e-6
+        s = self.servos.get(servo_id)
+        return (s.regs[5] * 2e-6) if s else 0.0
+
+    def feed(self, data: bytes) -> list[tuple[int, bytes]]:
+        """Bytes from the host → ``[(servo id, status bytes), …]`` to send back."""
+        out: list[tuple[int, bytes]] = []
+        for pkt in self.decoder.feed(data):
+            out.extend(self.handle(pkt))
+        return out
+
+    def handle(self, pkt: P.Packet) -> list[tuple[int, bytes]]:
+        if pkt.code == P.SYNC_WRITE and pkt.id == P.BROADCAST:
+            self._sync_write(pkt.params)
+            return []
+        targets = (
+            list(self.servos.values()) if pkt.id == P.BROADCAST else [s for s in self.servos.values() if s.id == pkt.id]
+        )
+        out = []
+        for s in targets:
+            reply = s.handle(pkt)
+            if reply is None:
+                continue
+            if self.faults.drop and self.rng.random() < self.faults.drop:
+                continue
+            if self.faults.corrupt and self.rng.random() < self.faults.corrupt:
+                b = bytearray(reply)
+                i = self.rng.randrange(2, len(b))
+                b[i] ^= 1 << self.rng.randrange(8)
+                reply = bytes(b)
+            out.append((s.id, reply))
+        return out
+
+    def _sync_write(self, params: bytes) -> None:
+        if len(params) < 2:
+            return
+        address, n = params[0], params[1]
+        body = params[2:]
+        if n == 0 or len(body) % (n + 1):
+            return
+        for k in range(0, len(body), n + 1):
+            sid = body[k]
+            for s in self.servos.values():
+                if s.id == sid:
+                    s._write(address, bytes(body[k + 1 : k + 1 + n]))
+
+
+def serve_pty(bus: SimBus, on_ready: Callable[[str], None], stop: Callable[[], bool]) -> None:
+    """Serve ``bus`` on a new pseudo-terminal until ``stop()``; ``on_ready(path)`` gets the
+    path of the terminal clients open (as a serial port)."""
+    import tty
+
+    master, slave = os.openpty()
+    tty.setraw(slave)
+    tty.setraw(master)
+    path = os.ttyname(slave)
+    on_ready(path)
+    try:
+        while not stop():
+            r, _, _ = select.select([master], [], [], 0.1)
+            if not r:
+                continue
+            try:
+                data = os.read(master, 4096)
+            except OSError:
+                time.sleep(0.01)
+                continue
+            for sid, reply in bus.feed(data):
+                delay = bus.reply_delay_s(sid)
+                if delay:
+                    time.sleep(delay)
+                os.write(master, reply)
+    finally:
+        os.close(master)
+        os.close(slave)

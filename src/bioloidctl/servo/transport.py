@@ -1,0 +1,167 @@
+"""Byte transports for the bus. The only module that imports pyserial.
+
+* :class:`SerialTransport`: any port or URL pyserial accepts (``/dev/ttyUSB0``, ``COM3``,
+  ``loop://``, ``rfc2217://…``), 8N1, default 1 Mbps.
+* :class:`SimTransport`: the in-process simulator (``sim://``, ``sim://?ids=1-18``).
+"""
+
+from __future__ import annotations
+
+import os
+import sys
+import time
+from typing import Protocol
+from urllib.parse import parse_qs, urlparse
+
+from ..errors import PortError
+from .simulator import Faults, SimBus
+
+DEFAULT_BAUD = 1_000_000
+
+
+class Transport(Protocol):
+    name: str
+
+    def write(self, data: bytes) -> None: ...
+
+    def read(self, n: int, timeout: float) -> bytes: ...
+
+    def reset_input(self) -> None: ...
+
+    def close(self) -> None: ...
+
+
+def parse_ids(text: str) -> list[int]:
+    """``"1-18"``, ``"1,3,5"``, ``"1-6,9"`` → ids."""
+    from ..errors import UsageError
+
+    out: list[int] = []
+    for part in [p for p in text.replace(" ", "").split(",") if p]:
+        try:
+            if "-" in part:
+                a, b = part.split("-", 1)
+                lo, hi = int(a), int(b)
+                if lo > hi:
+                    raise ValueError
+                out.extend(range(lo, hi + 1))
+            else:
+                out.append(int(part))
+        except ValueError:
+            raise UsageError(f"{part!r} is not an id or a range a-b", where="--ids") from None
+    for i in out:
+        if not 0 <= i <= 253:
+            raise UsageError(f"id {i} is outside 0…253", where="--ids")
+    return sorted(set(out))
+
+
+class SimTransport:
+    """In-process simulated bus: writes go to the simulator, its replies are read back."""
+
+    def __init__(self, bus: SimBus, name: str = "sim://") -> None:
+        self.bus = bus
+        self.name = name
+        self.buf = bytearray()
+        self.written = 0
+
+    def write(self, data: bytes) -> None:
+        self.written += len(data)
+        for _sid, reply in self.bus.feed(bytes(data)):
+            self.buf += reply
+
+    def read(self, n: int, timeout: float) -> bytes:
+        out = bytes(self.buf[:n])
+        del self.buf[:n]
+        return out
+
+    def reset_input(self) -> None:
+        self.buf.clear()
+
+    def close(self) -> None:
+        pass
+
+
+class SerialTransport:
+    """A pyserial port (8N1). ``timeout`` per read call is set from the bus."""
+
+    def __init__(self, port: str, baud: int = DEFAULT_BAUD) -> None:
+        try:
+            import serial
+        except ImportError:
+            raise PortError("pyserial is needed for serial ports: pip install pyserial", where=port) from None
+        self.name = port
+        try:
+            self.ser = serial.serial_for_url(port, baudrate=baud, timeout=0.01, write_timeout=1.0)
+        except (serial.SerialException, ValueError, OSError) as exc:
+            raise PortError(f"cannot open: {exc}", where=port) from None
+        self._serial = serial
+
+    def write(self, data: bytes) -> None:
+        try:
+            self.ser.write(data)
+            self.ser.flush()
+        except (self._serial.SerialException, OSError) as exc:
+            raise PortError(f"write failed: {exc}", where=self.name) from None
+
+    def read(self, n: int, timeout: float) -> bytes:
+        deadline = time.monotonic() + timeout
+        out = bytearray()
+        try:
+            while len(out) < n:
+                left = deadline - time.monotonic()
+                if left <= 0:
+                    break
+                self.ser.timeout = left
+                chunk = self.ser.read(n - len(out))
+                if not chunk:
+                    break
+                out += chunk
+        except (self._serial.SerialException, OSError) as exc:
+            raise PortError(f"read failed: {exc}", where=self.name) from None
+        return bytes(out)
+
+    def reset_input(self) -> None:
+        try:
+            self.ser.reset_input_buffer()
+        except (self._serial.SerialException, OSError):
+            pass
+
+    def close(self) -> None:
+        try:
+            self.ser.close()
+        except Exception:  # closing a dead port must not mask the real error
+            pass
+
+
+def latency_timer_ms(port: str) -> int | None:
+    """The FTDI/USB-serial latency timer of a Linux ``/dev/ttyUSBn`` port (None if not known)."""
+    if not sys.platform.startswith("linux"):
+        return None
+    dev = os.path.basename(os.path.realpath(port))
+    path = f"/sys/bus/usb-serial/devices/{dev}/latency_timer"
+    try:
+        with open(path, encoding="ascii") as fh:
+            return int(fh.read().strip())
+    except (OSError, ValueError):
+        return None
+
+
+def latency_warning(port: str) -> str | None:
+    ms = latency_timer_ms(port)
+    if ms is None or ms <= 1:
+        return None
+    dev = os.path.basename(os.path.realpath(port))
+    return (
+        f"{port}: the USB-serial latency timer is {ms} ms, so every transaction waits ~{ms} ms; fix: "
+        f"echo 1 | sudo tee /sys/bus/usb-serial/devices/{dev}/latency_timer "
+        '(or a udev rule: ATTR{latency_timer}="1")'
+    )
+
+
+def open_transport(port: str, baud: int = DEFAULT_BAUD) -> Transport:
+    """``sim://[?ids=1-18&fault=drop=0.01]`` → in-process simulator; anything else → pyserial."""
+    if port.startswith("sim://"):
+        q = parse_qs(urlparse(port).query)
+        ids = parse_ids(q.get("ids", ["1-18"])[0])
+        faults = Faults.parse(q.get("fault", [""])[0])
+        return SimTransport(SimBus.with_ids(ids, faults=faults), port)
+    return SerialTransport(port, baud)

@@ -1,0 +1,342 @@
+"""Dynamixel Protocol 1.0 codec, the simulated AX-12 bus, the bus client, safety, CLI."""
+
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+import sys
+import time
+
+import pytest
+
+from bioloidctl.errors import JointLimitError, ServoStatusError, ServoTimeoutError, UsageError
+from bioloidctl.servo import protocol as P
+from bioloidctl.servo.bus import Bus
+from bioloidctl.servo.control_table import register, speed_to_rpm
+from bioloidctl.servo.pose import checked_goals, send_pose
+from bioloidctl.servo.simulator import Faults, SimBus
+from bioloidctl.servo.transport import SimTransport, open_transport, parse_ids
+
+
+def test_golden_packet_from_the_manual():
+    pkt = P.instruction(1, P.WRITE, [0x0C, 0x64, 0xAA])
+    assert pkt == bytes.fromhex("FF FF 01 05 03 0C 64 AA DC")
+    d = P.decode(pkt)
+    assert (d.id, d.code, d.params) == (1, P.WRITE, bytes([0x0C, 0x64, 0xAA]))
+    # the e-manual's status example: id 1, no error, 2 parameters
+    st = P.status(1, 0, [0x20, 0x00])
+    assert P.decode(st).params == b"\x20\x00"
+    assert st[-1] == (~(1 + 4 + 0 + 0x20)) & 0xFF
+
+
+@pytest.mark.parametrize(
+    ("data", "msg"),
+    [
+        (bytes.fromhex("FF FF 01 05 03 0C 64 AA DD"), "checksum"),
+        (bytes.fromhex("FF FE 01 05 03 0C 64 AA DC"), "header"),
+        (bytes.fromhex("FF FF 01 06 03 0C 64 AA DC"), "length"),
+        (bytes.fromhex("FF FF 01"), "too short"),
+    ],
+)
+def test_strict_decode(data, msg):
+    with pytest.raises(P.PacketError, match=msg):
+        P.decode(data)
+
+
+def test_stream_decoder_resynchronises():
+    good1 = P.status(3, 0, [1, 2])
+    good2 = P.status(4, 0, [])
+    bad = bytearray(P.status(5, 0, [9]))
+    bad[-1] ^= 0xFF
+    noise = b"\x00\x13\xff\x42"
+    stream = noise + bytes(bad) + good1 + b"\xff\xff\xff" + good2[2:] + P.status(6, 0, [7])[:5]
+    dec = P.StreamDecoder()
+    got = []
+    for i in range(0, len(stream), 3):  # partial packets
+        got += list(dec.feed(stream[i : i + 3]))
+    assert [p.id for p in got] == [3, 4]
+    got = list(dec.feed(P.status(6, 0, [7])[5:]))  # the partial one completes
+    assert [p.id for p in got] == [6]
+    assert dec.dropped > 0
+
+
+def test_sync_write_is_62_bytes_for_18_servos():
+    pkt = P.sync_write(30, {i: P.le16(512) for i in range(1, 19)})
+    assert len(pkt) == 62
+    assert pkt[2] == 0xFE and pkt[3] == (2 + 1) * 18 + 4 and pkt[4] == P.SYNC_WRITE
+
+
+def test_control_table():
+    assert register("goal_position").address == 30 and register("goal").size == 2
+    assert register(43).name == "present_temperature"
+    with pytest.raises(UsageError, match="unknown AX-12 register"):
+        register("warp_drive")
+    assert speed_to_rpm(0x400 | 100) == pytest.approx(-11.1)
+    assert parse_ids("1-3,7") == [1, 2, 3, 7]
+    with pytest.raises(UsageError):
+        parse_ids("5-2")
+
+
+# --- simulator rules -------------------------------------------------------------------------------
+
+
+@pytest.fixture
+def sim():
+    bus = SimBus.with_ids(range(1, 19))
+    return bus, Bus(SimTransport(bus), timeout=0.01, retries=0)
+
+
+def test_simulator_registers_and_errors(sim):
+    _, bus = sim
+    assert bus.read(1, "model_number") == 12
+    assert bus.read(1, "return_delay_time") == 250
+    # range error: the status reply carries bit 3, and the value is not written
+    pkt = bus.transaction(2, P.WRITE, bytes([30]) + P.le16(2000))
+    assert pkt.code & (1 << 3)
+    # read-only register
+    pkt = bus.transaction(2, P.WRITE, bytes([36, 0, 0]))
+    assert pkt.code & (1 << 6)
+    # angle limit error
+    bus.write(3, "cw_angle_limit", 200)
+    with pytest.raises(ServoStatusError, match="servo 3: angle limit error"):
+        bus.write(3, "goal_position", 100)
+    # EEPROM is written only with torque off
+    bus.write(4, "torque_enable", 1)
+    with pytest.raises(ServoStatusError, match="servo 4: instruction error"):
+        bus.write(4, "id", 40)
+    bus.write(4, "torque_enable", 0)
+    bus.write(4, "id", 40)
+    assert bus.ping(40) == 0
+    with pytest.raises(ServoTimeoutError, match="servo 4"):
+        bus.ping(4)
+
+
+def test_status_return_level(sim):
+    _, bus = sim
+    bus.write(5, "status_return_level", 1)
+    with pytest.raises(ServoTimeoutError):
+        bus.write(5, "led", 1)  # no reply to writes
+    assert bus.read(5, "led") == 1  # reads still answered
+    bus.transport.write(P.instruction(5, P.WRITE, [16, 0]))  # level 0 (no reply expected)
+    assert bus.ping(5) == 0  # PING is always answered
+
+
+def test_reg_write_action_and_reset(sim):
+    _, bus = sim
+    bus.reg_write(6, "led", 1)
+    assert bus.read(6, "registered") == 1 and bus.read(6, "led") == 0
+    bus.action()
+    assert bus.read(6, "led") == 1 and bus.read(6, "registered") == 0
+    with pytest.raises(UsageError, match="--yes"):
+        bus.reset(7)
+    bus.reset(7, confirm=True)
+    assert bus.ping(1) == 0  # servo 7 is now id 1 too (as a real RESET does)
+
+
+def test_motion_toward_the_goal(sim):
+    _, bus = sim
+    bus.write(9, "moving_speed", 100)  # 11.1 rpm = 66.6 °/s
+    bus.write(9, "torque_enable", 1)
+    bus.write(9, "goal_position", 612)  # +29.3°
+    time.sleep(0.2)
+    st = bus.state(9)
+    assert 520 < st["present_position"] < 612 and st["moving"] == 1
+    assert speed_to_rpm(st["present_speed"]) == pytest.approx(11.1, abs=0.2)
+    time.sleep(0.4)
+    assert bus.state(9)["present_position"] == 612 and bus.state(9)["moving"] == 0
+
+
+def test_sync_write_goal_speed(sim):
+    _, bus = sim
+    bus.torque(range(1, 19), True)
+    n = bus.sync_write_goal_speed({i: (500 + i, 300) for i in range(1, 19)})
+    assert n == 4 + 2 + 18 * 5 + 2
+    assert bus.read(18, "goal_position") == 518 and bus.read(18, "moving_speed") == 300
+
+
+# --- faults -------------------------------------------------------------------------------------------
+
+
+def test_bus_recovers_from_dropped_and_corrupted_replies():
+    simbus = SimBus.with_ids(range(1, 19), faults=Faults(drop=0.2, corrupt=0.2, seed=3))
+    bus = Bus(SimTransport(simbus), timeout=0.005, retries=5)
+    for _ in range(5):
+        assert bus.scan(range(1, 19)) is not None
+    values = [bus.read(i, "model_number") for i in range(1, 19)]
+    assert values == [12] * 18
+    assert bus.stats.retries > 0 and bus.stats.dropped_bytes > 0
+
+
+def test_bus_reports_a_dead_servo():
+    simbus = SimBus.with_ids([1], faults=Faults(drop=1.0))
+    bus = Bus(SimTransport(simbus), timeout=0.002, retries=2)
+    with pytest.raises(ServoTimeoutError, match=r"servo 1: no reply after 3 tries \(READ\)"):
+        bus.read(1, "present_position")
+
+
+class Trickle(SimTransport):
+    """Replies arrive one byte per read, after some noise: partial packets."""
+
+    def write(self, data):
+        super().write(data)
+        self.buf[:0] = b"\x13\xff\x00"
+
+    def read(self, n, timeout):
+        return super().read(1, timeout)
+
+
+class Babble(SimTransport):
+    """A line that never stops sending noise: the bus must still time out."""
+
+    def read(self, n, timeout):
+        return b"\xff\x00" * 8
+
+
+def test_endless_noise_times_out():
+    bus = Bus(Babble(SimBus.with_ids([1], faults=Faults(drop=1.0))), timeout=0.005, retries=1)
+    with pytest.raises(ServoTimeoutError, match="invalid reply"):
+        bus.read(1, "present_position")
+
+
+def test_partial_packets_and_noise():
+    bus = Bus(Trickle(SimBus.with_ids([2])), timeout=0.01, retries=0)
+    assert bus.read(2, "model_number") == 12
+
+
+# --- safety ---------------------------------------------------------------------------------------------
+
+
+class Recorder(SimTransport):
+    def __init__(self, bus):
+        super().__init__(bus)
+        self.log = bytearray()
+
+    def write(self, data):
+        self.log += data
+        super().write(data)
+
+
+def test_out_of_limit_pose_puts_no_byte_on_the_wire():
+    rec = Recorder(SimBus.with_ids(range(1, 19)))
+    bus = Bus(rec)
+    with pytest.raises(JointLimitError, match=r"nothing sent: id 13 at 20.215° \(limit 0°, by 20.215°\)"):
+        send_pose(bus, checked_goals({13: 20.2, 14: 30.0}, {13: (-142, 0), 14: (0, 142)}))
+    assert bytes(rec.log) == b""
+    goals = checked_goals({13: 20.2}, {13: (-142, 0)}, force=True)
+    assert send_pose(bus, goals) == len(rec.log) > 0
+    with pytest.raises(JointLimitError, match="outside the AX-12 range"):
+        checked_goals({1: 200.0}, {}, force=True)
+
+
+# --- over a real pseudo-terminal -------------------------------------------------------------------
+
+
+@pytest.fixture
+def emulator():
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "bioloidctl", "servo", "emulate", "--ids", "1-18", "--return-delay-us", "20"],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
+    path = proc.stdout.readline().strip()
+    assert path.startswith("/dev/"), proc.stderr.read()
+    yield path
+    proc.terminate()
+    try:
+        proc.wait(5)
+    except subprocess.TimeoutExpired:
+        proc.kill()
+    assert proc.returncode == 0
+
+
+def test_every_instruction_over_a_pty(emulator):
+    bus = Bus(open_transport(emulator), timeout=0.1)
+    try:
+        assert bus.scan(range(0, 25)) == list(range(1, 19))
+        assert bus.read(1, "model_number") == 12
+        assert bus.read(1, "present_position") == 205  # the emulator starts at the init pose
+        bus.write(2, "led", 1)
+        assert bus.read(2, "led") == 1
+        bus.reg_write(3, "led", 1)
+        assert bus.read(3, "registered") == 1
+        bus.action()
+        assert bus.read(3, "led") == 1
+        bus.torque([4, 5], True)
+        assert bus.read(4, "torque_enable") == 1
+        bus.sync_write("goal_position", {4: 600, 5: 400})
+        assert bus.read(5, "goal_position") == 400
+        bus.compliance([6], margin=2, slope=64)
+        assert bus.read(6, "ccw_compliance_slope") == 64
+        bus.reset(18, confirm=True)
+        assert bus.scan([18]) == []  # it is id 1 now, as after a real factory reset
+    finally:
+        bus.close()
+
+
+def test_dynamixel_sdk_talks_to_the_emulator(emulator):
+    sdk = pytest.importorskip("dynamixel_sdk", reason="dynamixel-sdk (the independent client) is not installed")
+    port = sdk.PortHandler(emulator)
+    assert port.openPort() and port.setBaudRate(1_000_000)
+    ph = sdk.PacketHandler(1.0)
+    try:
+        model, res, err = ph.ping(port, 7)
+        assert res == sdk.COMM_SUCCESS and err == 0 and model == 12
+        pos, res, err = ph.read2ByteTxRx(port, 7, 36)
+        assert res == sdk.COMM_SUCCESS and pos == 358
+        res, err = ph.write1ByteTxRx(port, 7, 24, 1)
+        assert res == sdk.COMM_SUCCESS and err == 0
+        res, err = ph.write2ByteTxRx(port, 7, 30, 2000)  # out of range → range error bit
+        assert res == sdk.COMM_SUCCESS and err & (1 << 3)
+        group = sdk.GroupSyncWrite(port, ph, 30, 2)
+        for i in (8, 9, 10):
+            assert group.addParam(i, [0x58, 0x02])  # 600
+        assert group.txPacket() == sdk.COMM_SUCCESS
+        time.sleep(0.05)
+        for i in (8, 9, 10):
+            val, res, _ = ph.read2ByteTxRx(port, i, 30)
+            assert res == sdk.COMM_SUCCESS and val == 600
+        _, res, _ = ph.ping(port, 99)
+        assert res != sdk.COMM_SUCCESS
+    finally:
+        port.closePort()
+
+
+# --- CLI ----------------------------------------------------------------------------------------------
+
+
+def test_cli_scan_read_pose_monitor(cli):
+    r = cli("servo", "--port", "sim://?ids=1-5", "scan", "--ids", "1-10", "--format", "json")
+    assert r.code == 0, r.err
+    assert json.loads(r.out) == {"ids": [1, 2, 3, 4, 5]}
+    r = cli("servo", "--port", "sim://", "--format", "json", "read", "present_temperature", "--ids", "1-3")
+    assert json.loads(r.out)["servos"][2] == {"id": 3, "present_temperature": 32}
+    r = cli("servo", "--port", "sim://", "pose", "--pose", "init", "--speed", "100", "--format", "json")
+    assert r.code == 0 and json.loads(r.out)["bytes"] == 4 + 2 + 18 * 5 + 2
+    r = cli("servo", "--port", "sim://", "monitor", "--ids", "1,2", "--count", "2", "--interval", "0.01")
+    lines = [json.loads(x) for x in r.out.splitlines()]
+    assert len(lines) == 2 and lines[0]["servos"][1]["id"] == 2
+
+
+def test_cli_errors(cli):
+    r = cli("servo", "--port", "/dev/ttyNOPE0", "pose", "--angles", "13=20")
+    assert r.code == 1 and "outside the joint limits, nothing sent" in r.err  # checked before the port opens
+    r = cli("servo", "--port", "/dev/ttyNOPE0", "scan")
+    assert r.code == 1 and "cannot open" in r.err and len(r.err.strip().splitlines()) == 1
+    r = cli("servo", "--port", "sim://", "ping", "40")
+    assert r.code == 1 and "servo 40: no reply" in r.err and r.out == ""
+    r = cli("servo", "--port", "sim://", "reset", "3")
+    assert r.code == 2 and "--yes" in r.err
+    r = cli("servo", "scan")
+    assert r.code == 2 and "give the port" in r.err
+    r = cli("servo", "--port", "sim://", "write", "present_position", "3", "--ids", "1")
+    assert r.code == 2 and "read-only" in r.err
+    for res in (r,):
+        assert "Traceback" not in res.err
+
+
+@pytest.mark.skipif(not os.path.exists("/dev/ptmx"), reason="needs pseudo-terminals")
+def test_cli_against_the_emulator(cli, emulator):
+    r = cli("servo", "--port", emulator, "scan", "--ids", "1-20", "--format", "json")
+    assert r.code == 0 and json.loads(r.out)["ids"] == list(range(1, 19))
