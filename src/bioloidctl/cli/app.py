@@ -8,6 +8,7 @@ from .. import __version__
 from .fk import fk_command
 from .ik import ik_command
 from .info import info_command, validate_command
+from .motion import motion_app
 from .rpy import rpy_command
 from .servo import servo_app
 
@@ -40,6 +41,7 @@ app.command("fk")(fk_command)
 app.command("ik")(ik_command)
 app.command("rpy")(rpy_command)
 app.add_typer(servo_app, name="servo")
+app.add_typer(motion_app, name="motion")
 
 
 def main() -> None:

@@ -1,0 +1,308 @@
+"""``bioloidctl motion …``: RoboPlus .mtn files: info, validate, fk, play."""
+
+from __future__ import annotations
+
+import sys
+import time
+from pathlib import Path
+from typing import Any, Optional
+
+import numpy as np
+import typer
+
+from .. import kinematics
+from ..ax12 import deg_from_position
+from ..errors import JointLimitError, UsageError
+from ..motion import check as checkmod
+from ..motion import mtn, playback
+from . import options as opt
+from .common import (
+    Format,
+    InfoFormat,
+    emit_csv,
+    emit_json,
+    emit_jsonl,
+    err_console,
+    handle_errors,
+    parse_list,
+    stdout_console,
+)
+
+motion_app = typer.Typer(
+    help="RoboPlus .mtn motion files (and .lst play lists): info, validate, fk, play.",
+    no_args_is_help=True,
+    context_settings={"help_option_names": ["-h", "--help"]},
+)
+FileArg = typer.Argument(..., help="A .mtn motion file or a .lst play list.")
+
+
+def _page_record(p: mtn.Page, ids: list[int]) -> dict[str, Any]:
+    return {
+        "number": p.number,
+        "name": p.name,
+        "steps": [
+            {"positions": {str(i): s.positions[i] for i in ids}, "pause_s": s.pause_s, "time_s": s.time_s}
+            for s in p.steps
+        ],
+        "next": p.next,
+        "exit": p.exit,
+        "repeat": p.repeat,
+        "speed_rate": p.speed_rate,
+        "inertial_force": p.inertial_force,
+        "compliance": {str(i): p.compliance[i] for i in ids},
+        "duration_s": round(p.duration_s(), 6),
+    }
+
+
+@motion_app.command("info")
+@handle_errors
+def info_cmd(
+    path: Path = FileArg,
+    all_pages: bool = typer.Option(False, "--all", help="Include empty pages."),
+    fmt: InfoFormat = typer.Option(InfoFormat.table, "--format", help="Output format."),
+) -> None:
+    """Pages (name, steps, timing, links, compliance), durations and what the reader normalised."""
+    m = mtn.load(path)
+    ids = m.enabled_ids()
+    pages = [p for p in m.pages if all_pages or not p.empty]
+    if fmt is InfoFormat.json:
+        links = []
+        for p in pages:
+            if p.steps and p.next:
+                chain, loops = checkmod.link_chain(m, p.number)
+                links.append({"page": p.number, "chain": chain, "loops": loops})
+        emit_json(
+            {
+                "file": str(path),
+                "version": m.version,
+                "enabled_ids": ids,
+                "page_count": len(m.pages),
+                "normalised": list(m.normalised),
+                "pages": [_page_record(p, ids) for p in pages],
+                "links": links,
+            }
+        )
+        return
+    con = stdout_console()
+    con.print(f"{path}: version {m.version}, {len(m.pages)} pages, ids {ids[0]}…{ids[-1]}" if ids else str(path))
+    for note in m.normalised:
+        err_console.print(f"note: normalised {note}", markup=False)
+    from rich.table import Table
+
+    t = Table(show_edge=False, header_style="bold")
+    for c in ("page", "name", "steps", "duration s", "next", "exit", "repeat", "speed"):
+        t.add_column(c, justify="left" if c == "name" else "right")
+    for p in pages:
+        t.add_row(
+            str(p.number),
+            p.name,
+            str(len(p.steps)),
+            f"{p.duration_s():.3f}",
+            str(p.next or ""),
+            str(p.exit or ""),
+            str(p.repeat),
+            f"{p.speed_rate:g}",
+        )
+    con.print(t)
+
+
+@motion_app.command("validate")
+@handle_errors
+def validate_cmd(
+    path: Path = FileArg,
+    model: Optional[Path] = opt.ModelOpt,
+    limits: Optional[Path] = opt.LimitsOpt,
+    fmt: InfoFormat = typer.Option(InfoFormat.table, "--format", help="Output format."),
+) -> None:
+    """Joint-limit violations (page, step, id, excess°), broken or endless page links, disabled ids
+    that move, pages over 7 steps, step times outside 0.072…2.04 s. Exit 1 when anything is found."""
+    robot = opt.load_model(model, limits)
+    m = mtn.load(path)
+    lim = robot.limits_deg()
+    found = checkmod.check(
+        m, list(robot.motor_ids), {mid: (lim[j, 0], lim[j, 1]) for j, mid in enumerate(robot.motor_ids)}
+    )
+    if fmt is InfoFormat.json:
+        emit_json({"file": str(path), "ok": not found, "normalised": list(m.normalised), "violations": found})
+    else:
+        con = stdout_console()
+        for v in found:
+            rest = ", ".join(f"{k}={v[k]}" for k in v if k != "kind")
+            con.print(f"{v['kind']}: {rest}", markup=False)
+        kinds: dict[str, int] = {}
+        for v in found:
+            kinds[v["kind"]] = kinds.get(v["kind"], 0) + 1
+        err_console.print(
+            f"{path}: " + (", ".join(f"{n} {k}" for k, n in kinds.items()) if found else "ok"), markup=False
+        )
+    if found:
+        raise typer.Exit(1)
+
+
+def _angles(robot, pos: np.ndarray) -> np.ndarray:
+    """(K, 26) positions → (K, n) degrees in the model's motor order."""
+    cols = [i if i < pos.shape[1] else 0 for i in robot.motor_ids]
+    return deg_from_position(pos[:, cols])
+
+
+@motion_app.command("fk")
+@handle_errors
+def fk_cmd(
+    path: Path = FileArg,
+    page: int = typer.Option(..., "--page", "-p", help="Page number (1-based)."),
+    frames: str = typer.Option("r_foot,l_foot", "--frames", "-f", help="Frames to follow."),
+    relative_to: Optional[str] = typer.Option(None, "--relative-to", "-r", help="Reference frame (default per frame)."),
+    rate: float = typer.Option(50.0, "--rate", help="Samples per second."),
+    follow: bool = typer.Option(True, "--follow/--no-follow", help="Also play the pages linked by next (once)."),
+    plot: Optional[Path] = typer.Option(None, "--plot", help="Write a PNG of foot heights and the support polygon."),
+    model: Optional[Path] = opt.ModelOpt,
+    limits: Optional[Path] = opt.LimitsOpt,
+    fmt: Format = typer.Option(Format.jsonl, "--format", help="jsonl (default), json, csv or table."),
+) -> None:
+    """Frame trajectories over a page (and its linked pages), sampled at --rate with the
+    controller's step interpolation (trapezoid, ramps = inertial force × 8 ms; see docs)."""
+    if rate <= 0 or rate > 10_000:
+        raise UsageError(f"--rate {rate} must be in (0, 10000]")
+    robot = opt.load_model(model, limits)
+    m = mtn.load(path)
+    pages, loops = playback.sequence(m, page, follow)
+    if not any(p.steps for p in pages):
+        raise UsageError(f"page {page} has no steps", where=str(path))
+    if loops:
+        err_console.print(f"note: page {page}'s links loop; each page is played once", markup=False)
+    segs = playback.schedule(pages)
+    t, pos, pg, st = playback.sample(segs, rate)
+    q = _angles(robot, pos)
+    names = parse_list(frames) or ["r_foot", "l_foot"]
+    corner_names = [f"{s}_foot_p{i}" for s in ("r", "l") for i in range(1, 5)]
+    res = kinematics.fk(robot, q, names, relative_to if relative_to else None)
+    if plot:
+        in_r = kinematics.fk(robot, q, corner_names, "r_foot")
+        in_l = kinematics.fk(robot, q, corner_names, "l_foot")
+        from ..motion.plot import feet_plot
+
+        feet_plot(
+            plot,
+            t,
+            {n: in_r[n][1][:, :3, 3] for n in corner_names},
+            {n: in_l[n][1][:, :3, 3] for n in corner_names},
+            f"{path.name} page {page}",
+        )
+    pry = {n: np.degrees(kinematics.matrix_to_pry(res[n][1])) for n in names}
+    if fmt is Format.csv:
+        rows = []
+        for k in range(len(t)):
+            for n in names:
+                T = res[n][1][k]
+                rows.append([t[k], pg[k], st[k], n, res[n][0], *T[:3, 3], *pry[n][k]])
+        emit_csv(
+            ["t_s", "page", "step", "frame", "relative_to", "x_mm", "y_mm", "z_mm", "pitch_deg", "roll_deg", "yaw_deg"],
+            rows,
+        )
+        return
+    recs = (
+        {
+            "t_s": float(t[k]),
+            "page": int(pg[k]),
+            "step": int(st[k]),
+            "frames": {
+                n: {"relative_to": res[n][0], "position_mm": res[n][1][k, :3, 3], "pry_deg": pry[n][k]} for n in names
+            },
+        }
+        for k in range(len(t))
+    )
+    if fmt is Format.json:
+        emit_json(list(recs))
+    elif fmt is Format.jsonl:
+        emit_jsonl(recs)
+    else:
+        from rich.table import Table
+
+        tb = Table(show_edge=False, header_style="bold")
+        for c in ["t s", "page", "step"] + [f"{n} {a}" for n in names for a in ("x", "y", "z")]:
+            tb.add_column(c, justify="right")
+        for r in recs:
+            cells = [f"{v:.2f}" for n in names for v in r["frames"][n]["position_mm"]]
+            tb.add_row(f"{r['t_s']:.3f}", str(r["page"]), str(r["step"]), *cells)
+        stdout_console().print(tb)
+
+
+@motion_app.command("play")
+@handle_errors
+def play_cmd(
+    path: Path = FileArg,
+    page: int = typer.Option(..., "--page", "-p", help="Page number (1-based)."),
+    port: Optional[str] = typer.Option(None, "--port", "-P", help="Serial port, pyserial URL, or sim://."),
+    baud: int = typer.Option(1_000_000, "--baud", "-b", help="Baud rate."),
+    follow: bool = typer.Option(True, "--follow/--no-follow", help="Play the pages linked by next (once each)."),
+    dry_run: bool = typer.Option(
+        False, "--dry-run", help="Print the schedule (JSON Lines), send nothing, do not wait."
+    ),
+    force: bool = typer.Option(False, "--force", help="Play even if steps exceed the model's joint limits."),
+    model: Optional[Path] = opt.ModelOpt,
+    limits: Optional[Path] = opt.LimitsOpt,
+) -> None:
+    """Play pages on the servos with the page timing and speed rate (one SYNC_WRITE of goal and
+    speed a step). Every step is checked against the joint limits first; Ctrl-C stops cleanly
+    (the servos hold where they are)."""
+    import json
+
+    from ..servo.bus import Bus
+    from ..servo.pose import checked_goals
+    from ..servo.transport import open_transport
+
+    robot = opt.load_model(model, limits)
+    m = mtn.load(path)
+    pages, loops = playback.sequence(m, page, follow)
+    segs = playback.schedule(pages)
+    if not segs:
+        raise UsageError(f"page {page} has no steps", where=str(path))
+    ids = [i for i in robot.motor_ids if i < len(m.enable) and m.enable[i]]
+    lim = robot.limits_deg()
+    lims = {mid: (float(lim[j, 0]), float(lim[j, 1])) for j, mid in enumerate(robot.motor_ids)}
+    for s in segs:  # all limits first: nothing is sent if any step is out
+        try:
+            checked_goals({i: float(deg_from_position(s.end[i])) for i in ids}, lims, force)
+        except JointLimitError as exc:
+            raise JointLimitError(f"page {s.page} step {s.step}: {exc}", where=str(path)) from None
+    if dry_run:
+        for s in segs:
+            sys.stdout.write(
+                json.dumps(
+                    {
+                        "t_s": round(s.t0, 6),
+                        "page": s.page,
+                        "step": s.step,
+                        "move_s": round(s.move_s, 6),
+                        "pause_s": round(s.pause_s, 6),
+                        "positions": {str(i): int(s.end[i]) for i in ids},
+                        "speeds": {str(k): v for k, v in playback.speeds_for(s, ids).items()},
+                    }
+                )
+                + "\n"
+            )
+        return
+    if port is None:
+        raise UsageError("give --port (or --dry-run)")
+    bus = Bus(open_transport(port, baud))
+    t0 = time.monotonic()
+    current = None
+    try:
+        for s in segs:
+            seg = s
+            if current is not None:
+                seg = playback.Segment(s.page, s.step, s.t0, s.move_s, s.pause_s, current, s.end, s.ramp_s)
+            speeds = playback.speeds_for(seg, ids)
+            bus.sync_write_goal_speed({i: (int(s.end[i]), speeds[i]) for i in ids})
+            current = s.end
+            wait = t0 + s.t_end - time.monotonic()
+            if wait > 0:
+                time.sleep(wait)
+            err_console.print(f"page {s.page} step {s.step}", markup=False)
+    except KeyboardInterrupt:
+        err_console.print("stopped: the servos hold their last goal", markup=False)
+        raise typer.Exit(130) from None
+    finally:
+        bus.close()
+    if loops:
+        err_console.print(f"note: page {page}'s links loop; each page was played once", markup=False)

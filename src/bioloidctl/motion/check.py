@@ -1,0 +1,93 @@
+"""Check a motion against a model: joint limits, page links, disabled ids that move, timing."""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+
+from ..ax12 import deg_from_position
+from .mtn import MAX_STEPS, Motion
+
+#: the e-manual's bounds (8 ms units): time 0.072…2.04 s, pause 0…2.04 s
+TIME_MIN_S, TIME_MAX_S, PAUSE_MAX_S = 0.072, 2.04, 2.04
+
+
+def link_chain(m: Motion, start: int) -> tuple[list[int], bool]:
+    """Pages reached from ``start`` through ``next`` links, and whether they loop."""
+    seen: list[int] = []
+    numbers = {pg.number for pg in m.pages}
+    p = start
+    while p and p not in seen and p in numbers:
+        seen.append(p)
+        p = m.page(p).next
+    return seen, bool(p) and p in seen
+
+
+def check(m: Motion, ids: list[int], limits_deg: dict[int, tuple[float, float]]) -> list[dict[str, Any]]:
+    """Every finding, as records with a ``kind``:
+
+    ``joint_limit`` (page, step, id, value_deg, limit_deg, excess_deg), ``broken_link`` (page,
+    link, target), ``loop`` (pages; only loops with no exit page anywhere on them),
+    ``disabled_moves`` (id, pages), ``too_many_steps`` (page, steps), ``timing`` (page, step, what).
+    """
+    out: list[dict[str, Any]] = []
+    numbers = {p.number for p in m.pages}
+    for p in m.pages:
+        if not p.steps:
+            continue
+        pos = np.array([s.positions for s in p.steps])
+        deg = deg_from_position(pos)
+        for mid in ids:
+            if mid >= pos.shape[1] or not m.enable[mid]:
+                continue
+            lo, hi = limits_deg[mid]
+            for k, v in enumerate(deg[:, mid]):
+                if v < lo - 1e-9 or v > hi + 1e-9:
+                    lim = lo if v < lo else hi
+                    out.append(
+                        {
+                            "kind": "joint_limit",
+                            "page": p.number,
+                            "name": p.name.strip(),
+                            "step": k + 1,
+                            "id": mid,
+                            "value_deg": round(float(v), 3),
+                            "limit_deg": lim,
+                            "excess_deg": round(abs(float(v) - lim), 3),
+                        }
+                    )
+        if len(p.steps) > MAX_STEPS:
+            out.append({"kind": "too_many_steps", "page": p.number, "steps": len(p.steps)})
+        for k, s in enumerate(p.steps):
+            if not TIME_MIN_S - 1e-9 <= s.time_s <= TIME_MAX_S + 1e-9:
+                out.append({"kind": "timing", "page": p.number, "step": k + 1, "what": f"time {s.time_s} s"})
+            if s.pause_s > PAUSE_MAX_S + 1e-9:
+                out.append({"kind": "timing", "page": p.number, "step": k + 1, "what": f"pause {s.pause_s} s"})
+        for link, target in (("next", p.next), ("exit", p.exit)):
+            if target and (target not in numbers or not m.page(target).steps):
+                out.append({"kind": "broken_link", "page": p.number, "link": link, "target": target})
+    # loops with no way out
+    reported: set[frozenset[int]] = set()
+    for p in m.pages:
+        if not p.steps or not p.next:
+            continue
+        chain, loops = link_chain(m, p.number)
+        if not loops:
+            continue
+        start = m.page(chain[-1]).next
+        cycle = chain[chain.index(start) :]
+        key = frozenset(cycle)
+        if key in reported:
+            continue
+        reported.add(key)
+        if not any(m.page(c).exit for c in cycle):
+            out.append({"kind": "loop", "pages": cycle, "what": "loops forever: no page on the loop has an exit page"})
+    # disabled ids that move
+    for mid in range(len(m.enable)):
+        if m.enable[mid]:
+            continue
+        moving = [p.number for p in m.pages if p.steps and len({s.positions[mid] for s in p.steps}) > 1]
+        if moving:
+            out.append({"kind": "disabled_moves", "id": mid, "pages": moving})
+    return out

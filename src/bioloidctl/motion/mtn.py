@@ -1,0 +1,324 @@
+"""RoboPlus Motion ``.mtn`` files (v1.00 and v1.01) and ``.lst`` play lists: read, write, check.
+
+Tolerant reader (and it says what it normalised): a UTF-8 BOM, CRLF or LF, ISO-8859-1 text,
+decimal commas (``1,5``), stray bytes after the last ``page_end``, single-page exports, pages with
+more than 7 steps (flagged by :func:`check`). Strict about numbers and counts: anything else is a
+:class:`~bioloidctl.errors.MotionError` naming the file and line.
+
+The writer reproduces what RoboPlus writes: CRLF, a BOM for v1.01, ``%.3f`` times.
+"""
+
+from __future__ import annotations
+
+import os
+import re
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from ..errors import BioloidError
+from ..fileio import write_atomic
+
+N_IDS = 26
+MAX_STEPS = 7
+MAX_PAGES = 255
+
+
+class MotionError(BioloidError):
+    """A malformed motion file."""
+
+
+@dataclass(frozen=True)
+class Step:
+    """One key frame: ``positions`` (26 AX-12 values, index = id), then ``pause_s``, ``time_s``.
+    ``time_s`` is the move from the previous step to this one, ``pause_s`` the hold after it."""
+
+    positions: tuple[int, ...]
+    pause_s: float
+    time_s: float
+
+
+@dataclass(frozen=True)
+class Page:
+    number: int
+    name: str = ""
+    compliance: tuple[int, ...] = (5,) * N_IDS
+    next: int = 0
+    exit: int = 0
+    repeat: int = 1
+    speed_rate: float = 1.0
+    inertial_force: int = 32
+    steps: tuple[Step, ...] = ()
+    line: int | None = field(default=None, compare=False)
+
+    @property
+    def empty(self) -> bool:
+        return not self.steps and not self.name.strip()
+
+    def duration_s(self) -> float:
+        """Play time of the page: repeat × Σ(time + pause) / speed rate."""
+        rate = self.speed_rate if self.speed_rate > 0 else 1.0
+        return self.repeat * sum(s.time_s + s.pause_s for s in self.steps) / rate
+
+
+@dataclass(frozen=True)
+class Motion:
+    version: str = "1.00"
+    enable: tuple[int, ...] = (0,) + (1,) * 18 + (0,) * 7
+    motor_type: tuple[int, ...] | None = None
+    pages: tuple[Page, ...] = ()
+    source: str | None = field(default=None, compare=False)
+    normalised: tuple[str, ...] = field(default=(), compare=False)
+
+    def page(self, number: int) -> Page:
+        for p in self.pages:
+            if p.number == number:
+                return p
+        raise MotionError(f"no page {number} (the file has {len(self.pages)})", where=self.source)
+
+    def enabled_ids(self) -> list[int]:
+        return [i for i, e in enumerate(self.enable) if e]
+
+
+def _decode(data: bytes) -> tuple[str, list[str]]:
+    notes = []
+    if data.startswith(b"\xef\xbb\xbf"):
+        data = data[3:]
+        notes.append("UTF-8 byte-order mark")
+    try:
+        text = data.decode("utf-8")
+    except UnicodeDecodeError:
+        text = data.decode("latin-1")
+        notes.append("ISO-8859-1 text (not UTF-8)")
+    if "\r\n" in text:
+        notes.append("CRLF line ends")
+    return text, notes
+
+
+_COMMA_NUM = re.compile(r"(?<=\d),(?=\d)")
+
+
+def loads(data: bytes | str, source: str | None = None) -> Motion:
+    """Parse ``.mtn`` content."""
+    if isinstance(data, str):
+        data = data.encode("utf-8")
+    text, notes = _decode(data)
+    where = source or "<mtn>"
+    lines = text.splitlines()
+    header: dict[str, str] = {}
+    pages: list[Page] = []
+    cur: dict | None = None
+    comma = False
+    last_end = -1
+    for i, raw in enumerate(lines, 1):
+        line = raw.rstrip("\r\n")
+        stripped = line.strip()
+        if not stripped:
+            continue
+        key, sep, val = line.partition("=")
+        key = key.strip()
+        if key in ("step", "play_param", "version") and _COMMA_NUM.search(val):
+            val = _COMMA_NUM.sub(".", val)
+            comma = True
+        if stripped == "page_begin":
+            if cur is not None:
+                raise MotionError("page_begin inside a page", where=f"{where}:{i}")
+            cur = {"line": i, "steps": [], "name": "", "compliance": None, "play": None}
+        elif stripped == "page_end":
+            if cur is None:
+                raise MotionError("page_end without page_begin", where=f"{where}:{i}")
+            pages.append(_page(len(pages) + 1, cur, where))
+            cur = None
+            last_end = i
+        elif cur is not None and sep:
+            if key == "name":
+                cur["name"] = val
+            elif key == "compliance":
+                cur["compliance"] = _ints(val, N_IDS, "compliance", f"{where}:{i}")
+            elif key == "play_param":
+                cur["play"] = (val, f"{where}:{i}")
+            elif key == "step":
+                cur["steps"].append(_step(val, f"{where}:{i}"))
+            else:
+                raise MotionError(f"unknown entry {key!r} in a page", where=f"{where}:{i}")
+        elif cur is None and sep and key in ("type", "version", "enable", "motor_type"):
+            header[key] = val.strip()
+            header[f"{key}@"] = f"{where}:{i}"
+        elif cur is None and last_end > 0:
+            break  # stray bytes after the last page_end (the official file has two): noted below
+        else:
+            raise MotionError(f"unexpected line {stripped[:40]!r}", where=f"{where}:{i}")
+    if cur is not None:
+        raise MotionError("the last page has no page_end", where=f"{where}:{cur['line']}")
+    if header.get("type", "motion") != "motion":
+        raise MotionError(f"type={header['type']!r}, expected motion", where=header.get("type@", where))
+    version = header.get("version", "1.00")
+    if version not in ("1.00", "1.01"):
+        raise MotionError(f"version {version!r}: only 1.00 and 1.01 are known", where=header.get("version@", where))
+    enable = _ints(header["enable"], N_IDS, "enable", header["enable@"]) if "enable" in header else (0,) * N_IDS
+    motor_type = (
+        _ints(header["motor_type"], N_IDS, "motor_type", header["motor_type@"]) if "motor_type" in header else None
+    )
+    if last_end > 0:
+        tail = "\n".join(lines[last_end:])
+        if tail.strip("\r\n"):
+            notes.append(f"{len(tail.strip(chr(13) + chr(10)))} stray character(s) after the last page_end")
+    if comma:
+        notes.append("decimal commas")
+    if len(pages) != MAX_PAGES:
+        notes.append(f"{len(pages)} page(s), not {MAX_PAGES} (a partial export)")
+    if len(pages) > MAX_PAGES:
+        raise MotionError(f"{len(pages)} pages, more than {MAX_PAGES}", where=where)
+    return Motion(version, enable, motor_type, tuple(pages), source, tuple(notes))
+
+
+def _ints(val: str, n: int, what: str, where: str) -> tuple[int, ...]:
+    toks = val.split()
+    if len(toks) != n:
+        raise MotionError(f"{what} has {len(toks)} values, expected {n}", where=where)
+    try:
+        return tuple(int(t) for t in toks)
+    except ValueError:
+        raise MotionError(f"{what} has a non-integer value", where=where) from None
+
+
+def _step(val: str, where: str) -> Step:
+    toks = val.split()
+    if len(toks) != N_IDS + 2:
+        raise MotionError(f"step has {len(toks)} values, expected {N_IDS} positions + pause + time", where=where)
+    try:
+        pos = tuple(int(t) for t in toks[:N_IDS])
+        pause, time_s = float(toks[N_IDS]), float(toks[N_IDS + 1])
+    except ValueError:
+        raise MotionError("step has a value that is not a number", where=where) from None
+    for p in pos:
+        if not 0 <= p <= 1023:
+            raise MotionError(f"step position {p} is outside 0…1023", where=where)
+    if pause < 0 or time_s < 0:
+        raise MotionError("step pause and time must not be negative", where=where)
+    return Step(pos, pause, time_s)
+
+
+def _page(number: int, cur: dict, where: str) -> Page:
+    nxt = ex = 0
+    repeat, rate, inertial = 1, 1.0, 32
+    if cur["play"] is not None:
+        val, pwhere = cur["play"]
+        toks = val.split()
+        if len(toks) != 5:
+            raise MotionError(f"play_param has {len(toks)} values, expected 5", where=pwhere)
+        try:
+            nxt, ex, repeat, inertial = int(toks[0]), int(toks[1]), int(toks[2]), int(toks[4])
+            rate = float(toks[3])
+        except ValueError:
+            raise MotionError("play_param has a value that is not a number", where=pwhere) from None
+    return Page(
+        number,
+        cur["name"],
+        cur["compliance"] or (5,) * N_IDS,
+        nxt,
+        ex,
+        repeat,
+        rate,
+        inertial,
+        tuple(cur["steps"]),
+        line=cur["line"],
+    )
+
+
+def read(path: str | os.PathLike[str]) -> Motion:
+    try:
+        data = Path(path).read_bytes()
+    except FileNotFoundError:
+        raise MotionError("no such file", where=str(path)) from None
+    except IsADirectoryError:
+        raise MotionError("is a directory", where=str(path)) from None
+    return loads(data, str(path))
+
+
+def read_list(path: str | os.PathLike[str]) -> list[Motion]:
+    """A ``.lst`` play list: one ``.mtn`` file name a line, relative to the list's folder."""
+    p = Path(path)
+    try:
+        text, _ = _decode(p.read_bytes())
+    except FileNotFoundError:
+        raise MotionError("no such file", where=str(path)) from None
+    out = []
+    for i, line in enumerate(text.splitlines(), 1):
+        name = line.strip()
+        if not name:
+            continue
+        f = p.parent / name
+        if not f.exists():
+            raise MotionError(f"the listed file {name!r} does not exist", where=f"{path}:{i}")
+        out.append(read(f))
+    return out
+
+
+def load(path: str | os.PathLike[str]) -> Motion:
+    """A ``.mtn``, or a ``.lst`` joined into one motion whose pages play in list order
+    (each page linked to the next)."""
+    if str(path).lower().endswith(".lst"):
+        motions = read_list(path)
+        if not motions:
+            raise MotionError("the play list is empty", where=str(path))
+        pages: list[Page] = []
+        for m in motions:
+            for pg in m.pages:
+                if pg.steps:
+                    pages.append(pg)
+        renumbered = []
+        for k, pg in enumerate(pages, 1):
+            renumbered.append(
+                Page(
+                    k,
+                    pg.name,
+                    pg.compliance,
+                    k + 1 if k < len(pages) else 0,
+                    0,
+                    pg.repeat,
+                    pg.speed_rate,
+                    pg.inertial_force,
+                    pg.steps,
+                    pg.line,
+                )
+            )
+        first = motions[0]
+        return Motion(
+            first.version,
+            first.enable,
+            first.motor_type,
+            tuple(renumbered),
+            str(path),
+            (f"play list of {len(motions)} files",),
+        )
+    return read(path)
+
+
+# --- writing -------------------------------------------------------------------------------------------
+
+
+def _f(v: float) -> str:
+    s = repr(float(v))
+    return s if "e" not in s else f"{v:.6f}"
+
+
+def dumps(m: Motion) -> bytes:
+    """The file RoboPlus would write: CRLF line ends, a BOM for v1.01."""
+    out = ["type=motion", f"version={m.version}", "enable=" + " ".join(map(str, m.enable))]
+    if m.motor_type is not None or m.version == "1.01":
+        out.append("motor_type=" + " ".join(map(str, m.motor_type or (0,) * N_IDS)))
+    for p in m.pages:
+        out.append("page_begin")
+        out.append(f"name={p.name}")
+        out.append("compliance=" + " ".join(map(str, p.compliance)))
+        out.append(f"play_param={p.next} {p.exit} {p.repeat} {_f(p.speed_rate)} {p.inertial_force}")
+        for s in p.steps:
+            out.append("step=" + " ".join(map(str, s.positions)) + f" {s.pause_s:.3f} {s.time_s:.3f}")
+        out.append("page_end")
+    text = "\r\n".join(out) + "\r\n"
+    data = text.encode("utf-8")
+    return (b"\xef\xbb\xbf" + data) if m.version == "1.01" else data
+
+
+def write(m: Motion, path: str | os.PathLike[str]) -> None:
+    write_atomic(path, dumps(m))

@@ -1,0 +1,116 @@
+"""Play a page (and its linked pages): the schedule of key frames and the motion between them.
+
+Interpolation model (the CM-510's exact profile is not published): each step moves every joint
+from the previous key frame to this one in ``time / speed_rate`` seconds with a trapezoidal
+velocity profile whose acceleration and deceleration ramps last ``inertial_force × 8 ms`` (capped
+at half the move), then holds for ``pause / speed_rate``. This is how the open-source
+DARWIN-OP "Action" module, which plays the same page format, uses its acceleration parameter;
+RoboPlus additionally blends consecutive moves in the same direction, which is not modelled.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from .check import link_chain
+from .mtn import Motion, Page
+
+RAMP_UNIT_S = 0.008
+
+
+@dataclass(frozen=True)
+class Segment:
+    page: int
+    step: int  # 1-based
+    t0: float  # start of the move
+    move_s: float
+    pause_s: float
+    start: np.ndarray  # (26,) positions
+    end: np.ndarray  # (26,)
+    ramp_s: float
+
+    @property
+    def t_end(self) -> float:
+        return self.t0 + self.move_s + self.pause_s
+
+
+def sequence(m: Motion, page: int, follow: bool = True) -> tuple[list[Page], bool]:
+    """The pages played from ``page``: its ``next`` chain once (when ``follow``), and whether
+    the chain loops back (it would then play until stopped)."""
+    if not follow:
+        return [m.page(page)], False
+    chain, loops = link_chain(m, page)
+    return [m.page(p) for p in chain], loops
+
+
+def schedule(pages: list[Page], start: np.ndarray | None = None) -> list[Segment]:
+    """Key-frame segments of ``pages`` (each repeated ``repeat`` times). The first move starts from
+    ``start`` (26 positions), or from the first step itself (its move then takes no time)."""
+    segs: list[Segment] = []
+    t = 0.0
+    prev = None if start is None else np.asarray(start, dtype=np.float64)
+    for p in pages:
+        rate = p.speed_rate if p.speed_rate > 0 else 1.0
+        ramp = p.inertial_force * RAMP_UNIT_S / rate
+        for _ in range(max(1, p.repeat)):
+            for k, s in enumerate(p.steps, 1):
+                end = np.asarray(s.positions, dtype=np.float64)
+                move = s.time_s / rate
+                if prev is None:
+                    prev, move = end, 0.0
+                segs.append(Segment(p.number, k, t, move, s.pause_s / rate, prev, end, min(ramp, move / 2)))
+                t += move + s.pause_s / rate
+                prev = end
+    return segs
+
+
+def profile(u: np.ndarray, T: float, a: float) -> np.ndarray:
+    """Fraction of the move done at times ``u`` ∈ [0, T] for a trapezoid with ramps ``a``."""
+    if T <= 0:
+        return np.ones_like(u)
+    u = np.clip(u, 0.0, T)
+    if a <= 0:
+        return u / T
+    v = 1.0 / (T - a)
+    return np.where(
+        u < a, 0.5 * v * u * u / a, np.where(u > T - a, 1.0 - 0.5 * v * (T - u) ** 2 / a, v * (u - a / 2.0))
+    )
+
+
+def sample(segs: list[Segment], rate_hz: float) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """Positions at ``rate_hz``: times ``(K,)``, positions ``(K, 26)`` (AX-12 units, fractional),
+    page ``(K,)`` and step ``(K,)`` of each sample."""
+    if not segs:
+        return np.zeros(0), np.zeros((0, 26)), np.zeros(0, int), np.zeros(0, int)
+    total = segs[-1].t_end
+    times = np.arange(0.0, total + 1e-9, 1.0 / rate_hz)
+    if times[-1] < total - 1e-9:
+        times = np.append(times, total)
+    pos = np.empty((len(times), 26))
+    page = np.empty(len(times), int)
+    step = np.empty(len(times), int)
+    starts = np.array([s.t0 for s in segs])
+    idx = np.clip(np.searchsorted(starts, times, side="right") - 1, 0, len(segs) - 1)
+    for k, s in enumerate(segs):
+        sel = idx == k
+        if not sel.any():
+            continue
+        f = profile(times[sel] - s.t0, s.move_s, s.ramp_s)
+        pos[sel] = s.start + f[:, None] * (s.end - s.start)
+        page[sel], step[sel] = s.page, s.step
+    return times, pos, page, step
+
+
+def speeds_for(seg: Segment, ids: list[int]) -> dict[int, int]:
+    """AX-12 moving speeds so every joint arrives in the step's move time (1…1023; 0.111 rpm/unit)."""
+    out = {}
+    for i in ids:
+        delta_deg = abs(seg.end[i] - seg.start[i]) * 300.0 / 1024.0
+        if seg.move_s <= 0 or delta_deg == 0:
+            out[i] = 1023 if seg.move_s <= 0 else 1
+            continue
+        rpm = delta_deg / seg.move_s / 6.0
+        out[i] = int(min(1023, max(1, round(rpm / 0.111))))
+    return out

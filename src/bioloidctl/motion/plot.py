@@ -1,0 +1,96 @@
+"""PNG plot of a page's feet: heights over time and the support polygon (matplotlib, lazy)."""
+
+from __future__ import annotations
+
+import io
+
+import numpy as np
+
+from ..errors import BioloidError
+from ..fileio import write_atomic
+
+
+def _hull(pts: np.ndarray) -> np.ndarray:
+    """2-D convex hull (monotone chain), ``(k, 2)``."""
+    pts = np.unique(pts, axis=0)
+    if len(pts) < 3:
+        return pts
+    pts = pts[np.lexsort((pts[:, 1], pts[:, 0]))]
+
+    def half(points):
+        h: list[np.ndarray] = []
+        for p in points:
+            while len(h) >= 2 and np.cross(h[-1] - h[-2], p - h[-2]) <= 0:
+                h.pop()
+            h.append(p)
+        return h
+
+    lower, upper = half(pts), half(pts[::-1])
+    return np.array(lower[:-1] + upper[:-1])
+
+
+def ground_frame(in_r: dict[str, np.ndarray], in_l: dict[str, np.ndarray], tol_mm: float = 2.0):
+    """Per sample, the support foot and every corner in its sole frame (y = up from the sole).
+
+    ``in_r`` / ``in_l``: corner name → (K, 3) positions in the r_foot / l_foot frame. The support
+    foot is the one the other foot is not below (by more than ``tol_mm``); the right foot when
+    both qualify. Returns (support "r"/"l" per sample, corners (K, 8, 3) in the support frame, names).
+    """
+    names = list(in_r)
+    R = np.stack([in_r[n] for n in names], axis=1)
+    L = np.stack([in_l[n] for n in names], axis=1)
+    r_ok = R[:, :, 1].min(axis=1) >= -tol_mm
+    use_l = ~r_ok & (L[:, :, 1].min(axis=1) >= -tol_mm)
+    use_l |= ~r_ok & ~use_l & (L[:, :, 1].min(axis=1) > R[:, :, 1].min(axis=1))
+    C = np.where(use_l[:, None, None], L, R)
+    return np.where(use_l, "l", "r"), C, names
+
+
+def support_polygons(C: np.ndarray, tol_mm: float = 2.0) -> list[np.ndarray]:
+    """Per sample, the hull (in the support sole's x–z plane) of the corners within ``tol_mm``
+    of the ground. ``C``: (K, 8, 3) corners in the support foot's frame."""
+    out = []
+    for k in range(C.shape[0]):
+        on = C[k, np.abs(C[k, :, 1]) <= tol_mm]
+        out.append(_hull(on[:, [0, 2]]))
+    return out
+
+
+def feet_plot(path, t: np.ndarray, in_r: dict[str, np.ndarray], in_l: dict[str, np.ndarray], title: str) -> None:
+    """Foot heights above the support sole, and support polygons at a few instants."""
+    try:
+        import matplotlib
+
+        matplotlib.use("Agg")
+        import matplotlib.pyplot as plt
+    except ImportError:
+        raise BioloidError("plots need matplotlib: pip install matplotlib") from None
+    support, C, names = ground_frame(in_r, in_l)
+    fig, (a1, a2) = plt.subplots(1, 2, figsize=(11, 4.2), dpi=100)
+    for side, col in (("r", "tab:red"), ("l", "tab:blue")):
+        cols = [i for i, n in enumerate(names) if n.startswith(side)]
+        a1.plot(t, C[:, cols, 1].min(axis=1), color=col, label=f"{side}_foot")
+    a1.set_xlabel("time (s)")
+    a1.set_ylabel("lowest corner above the support sole (mm)")
+    a1.legend()
+    a1.grid(alpha=0.3)
+    polys = support_polygons(C)
+    picks = np.unique(np.linspace(0, len(t) - 1, min(len(t), 8)).astype(int))
+    cmap = plt.get_cmap("viridis")
+    for n, k in enumerate(picks):
+        p = polys[k]
+        col = cmap(n / max(1, len(picks) - 1))
+        q = np.vstack([p, p[:1]]) if len(p) >= 3 else p
+        a2.plot(q[:, 0], q[:, 1], "-o", ms=3, color=col, label=f"t={t[k]:.2f}s ({support[k]} support)")
+    a2.set_xlabel("x mm (support sole frame)")
+    a2.set_ylabel("z (forward) mm")
+    a2.set_aspect("equal", adjustable="datalim")
+    a2.legend(fontsize=7)
+    a2.grid(alpha=0.3)
+    a2.set_title("support polygon")
+    fig.suptitle(title)
+    fig.tight_layout()
+    buf = io.BytesIO()
+    fig.savefig(buf, format="png")
+    plt.close(fig)
+    write_atomic(path, buf.getvalue())
