@@ -11,6 +11,7 @@ from .info import info_command, validate_command
 from .motion import motion_app
 from .rpy import rpy_command
 from .servo import servo_app
+from .workspace import workspace_command
 
 app = typer.Typer(
     name="bioloidctl",
@@ -40,6 +41,7 @@ app.command("validate")(validate_command)
 app.command("fk")(fk_command)
 app.command("ik")(ik_command)
 app.command("rpy")(rpy_command)
+app.command("workspace")(workspace_command)
 app.add_typer(servo_app, name="servo")
 app.add_typer(motion_app, name="motion")
 

@@ -7,6 +7,7 @@ import functools
 import io
 import json
 import math
+import os
 import re
 import sys
 from collections.abc import Callable, Iterable, Iterator
@@ -56,6 +57,16 @@ def handle_errors(fn: F) -> F:
         except KeyboardInterrupt:
             err_console.print("interrupted", markup=False)
             raise typer.Exit(130) from None
+        except (typer.Exit, typer.Abort, SystemExit):
+            raise
+        except Exception as exc:  # a bug, not bad input: still one line, unless debugging
+            if os.environ.get("BIOLOIDCTL_DEBUG"):
+                raise
+            err_console.print(
+                f"error: internal error ({type(exc).__name__}: {exc}); set BIOLOIDCTL_DEBUG=1 for the traceback",
+                markup=False,
+            )
+            raise typer.Exit(70) from None
 
     return wrapper  # type: ignore[return-value]
 

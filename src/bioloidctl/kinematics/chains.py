@@ -100,80 +100,86 @@ def _m(rows: list[list[float]]) -> Array:
     return from_3x4(rows)
 
 
-L = LENGTHS
-k = K
+def make_chains(lengths: dict[str, float] | None = None) -> dict[str, Chain]:
+    """The four limbs with the given lengths (default :data:`LENGTHS`; others keep their value),
+    e.g. to sweep a link length."""
+    L = {**LENGTHS, **(lengths or {})}
+    k = K
+    RIGHT_ARM = Chain(
+        "r_arm",
+        "To",
+        (
+            Fixed("BrDr0", _m([[0, 0, -1, -L["L0"]], [1, 0, 0, 0], [0, -1, 0, 0]])),  # eq 2
+            Joint("BrDr1", 1, +1),
+            Fixed("BrDr2", _m([[0, 0, 1, 0], [-1, 0, 0, -L["L1"]], [0, -1, 0, L["L2"]]])),
+            Joint("BrDr3", 3, -1),
+            Fixed("BrDr4", _m([[1, 0, 0, 0], [0, 1, 0, -L["L3"]], [0, 0, 1, 0]])),  # eq 3
+            Joint("BrDr5", 5, -1),
+            Fixed("BrDr6", _m([[0, 0, 1, 0], [1, 0, 0, -L["L4"]], [0, 1, 0, 0]])),
+        ),
+    )
 
-RIGHT_ARM = Chain(
-    "r_arm",
-    "To",
-    (
-        Fixed("BrDr0", _m([[0, 0, -1, -L["L0"]], [1, 0, 0, 0], [0, -1, 0, 0]])),  # eq 2
-        Joint("BrDr1", 1, +1),
-        Fixed("BrDr2", _m([[0, 0, 1, 0], [-1, 0, 0, -L["L1"]], [0, -1, 0, L["L2"]]])),
-        Joint("BrDr3", 3, -1),
-        Fixed("BrDr4", _m([[1, 0, 0, 0], [0, 1, 0, -L["L3"]], [0, 0, 1, 0]])),  # eq 3
-        Joint("BrDr5", 5, -1),
-        Fixed("BrDr6", _m([[0, 0, 1, 0], [1, 0, 0, -L["L4"]], [0, 1, 0, 0]])),
-    ),
-)
+    LEFT_ARM = Chain(
+        "l_arm",
+        "To",
+        (
+            Fixed("BrIz0", _m([[0, 0, 1, L["L0"]], [1, 0, 0, 0], [0, 1, 0, 0]])),  # eq 11
+            Joint("BrIz1", 2, +1),
+            Fixed("BrIz2", _m([[0, 0, 1, 0], [-1, 0, 0, L["L1"]], [0, -1, 0, L["L2"]]])),
+            Joint("BrIz3", 4, -1),
+            Fixed("BrIz4", _m([[1, 0, 0, 0], [0, 1, 0, -L["L3"]], [0, 0, 1, 0]])),  # eq 12
+            Joint("BrIz5", 6, -1),
+            # eq 12's end matrix (eq 14 is a copy of the right arm's and is wrong)
+            Fixed("BrIz6", _m([[0, 0, -1, 0], [-1, 0, 0, -L["L4"]], [0, 1, 0, 0]])),
+        ),
+    )
 
-LEFT_ARM = Chain(
-    "l_arm",
-    "To",
-    (
-        Fixed("BrIz0", _m([[0, 0, 1, L["L0"]], [1, 0, 0, 0], [0, 1, 0, 0]])),  # eq 11
-        Joint("BrIz1", 2, +1),
-        Fixed("BrIz2", _m([[0, 0, 1, 0], [-1, 0, 0, L["L1"]], [0, -1, 0, L["L2"]]])),
-        Joint("BrIz3", 4, -1),
-        Fixed("BrIz4", _m([[1, 0, 0, 0], [0, 1, 0, -L["L3"]], [0, 0, 1, 0]])),  # eq 12
-        Joint("BrIz5", 6, -1),
-        # eq 12's end matrix (eq 14 is a copy of the right arm's and is wrong)
-        Fixed("BrIz6", _m([[0, 0, -1, 0], [-1, 0, 0, -L["L4"]], [0, 1, 0, 0]])),
-    ),
-)
+    RIGHT_LEG = Chain(
+        "r_leg",
+        "Pel",
+        (
+            Fixed("PrDr0", _m([[-1, 0, 0, -L["L5"]], [0, 0, -1, 0], [0, -1, 0, 0]])),  # eq 17
+            Joint("PrDr1", 7, +1),
+            Fixed("PrDr2", _m([[k, 0, -k, 0], [k, 0, k, 0], [0, -1, 0, L["L6"]]])),
+            Joint("PrDr3", 9, -1),
+            Fixed("PrDr4", _m([[0, 0, -1, 0], [1, 0, 0, 0], [0, -1, 0, 0]])),  # eq 18
+            Joint("PrDr5", 11, +1),
+            Fixed("PrDr6", _m([[-1, 0, 0, -L["L7"]], [0, -1, 0, -L["L8"]], [0, 0, 1, 0]])),
+            Joint("PrDr7", 13, -1),
+            Fixed("PrDr8", _m([[0, 1, 0, L["L7"]], [-1, 0, 0, -L["L8"]], [0, 0, 1, 0]])),  # eq 19
+            Joint("PrDr9", 15, -1),
+            Fixed("PrDr10", _m([[0, 0, -1, 0], [1, 0, 0, 0], [0, -1, 0, 0]])),
+            Joint("PrDr11", 17, +1),
+            Fixed("PrDr12", _m([[0, -1, 0, L["L9"]], [-1, 0, 0, 0], [0, 0, -1, 0]])),  # eq 20
+        ),
+    )
 
-RIGHT_LEG = Chain(
-    "r_leg",
-    "Pel",
-    (
-        Fixed("PrDr0", _m([[-1, 0, 0, -L["L5"]], [0, 0, -1, 0], [0, -1, 0, 0]])),  # eq 17
-        Joint("PrDr1", 7, +1),
-        Fixed("PrDr2", _m([[k, 0, -k, 0], [k, 0, k, 0], [0, -1, 0, L["L6"]]])),
-        Joint("PrDr3", 9, -1),
-        Fixed("PrDr4", _m([[0, 0, -1, 0], [1, 0, 0, 0], [0, -1, 0, 0]])),  # eq 18
-        Joint("PrDr5", 11, +1),
-        Fixed("PrDr6", _m([[-1, 0, 0, -L["L7"]], [0, -1, 0, -L["L8"]], [0, 0, 1, 0]])),
-        Joint("PrDr7", 13, -1),
-        Fixed("PrDr8", _m([[0, 1, 0, L["L7"]], [-1, 0, 0, -L["L8"]], [0, 0, 1, 0]])),  # eq 19
-        Joint("PrDr9", 15, -1),
-        Fixed("PrDr10", _m([[0, 0, -1, 0], [1, 0, 0, 0], [0, -1, 0, 0]])),
-        Joint("PrDr11", 17, +1),
-        Fixed("PrDr12", _m([[0, -1, 0, L["L9"]], [-1, 0, 0, 0], [0, 0, -1, 0]])),  # eq 20
-    ),
-)
+    # eqs 37-40 with the frame names corrected (the printed names are garbled).
+    LEFT_LEG = Chain(
+        "l_leg",
+        "Pel",
+        (
+            Fixed("PrIz0", _m([[1, 0, 0, L["L5"]], [0, 0, -1, 0], [0, 1, 0, 0]])),
+            Joint("PrIz1", 8, +1),
+            Fixed("PrIz2", _m([[-k, 0, -k, 0], [k, 0, -k, 0], [0, -1, 0, L["L6"]]])),
+            Joint("PrIz3", 10, -1),
+            Fixed("PrIz4", _m([[0, 0, 1, 0], [1, 0, 0, 0], [0, 1, 0, 0]])),
+            Joint("PrIz5", 12, +1),
+            Fixed("PrIz6", _m([[1, 0, 0, -L["L7"]], [0, 1, 0, L["L8"]], [0, 0, 1, 0]])),
+            Joint("PrIz7", 14, -1),
+            Fixed("PrIz8", _m([[0, -1, 0, -L["L7"]], [1, 0, 0, -L["L8"]], [0, 0, 1, 0]])),
+            Joint("PrIz9", 16, -1),
+            Fixed("PrIz10", _m([[0, 0, 1, 0], [1, 0, 0, 0], [0, 1, 0, 0]])),
+            Joint("PrIz11", 18, +1),
+            Fixed("PrIz12", _m([[0, -1, 0, L["L9"]], [-1, 0, 0, 0], [0, 0, -1, 0]])),
+        ),
+    )
+    return {c.name: c for c in (RIGHT_ARM, LEFT_ARM, RIGHT_LEG, LEFT_LEG)}
 
-# eqs 37-40 with the frame names corrected (the printed names are garbled).
-LEFT_LEG = Chain(
-    "l_leg",
-    "Pel",
-    (
-        Fixed("PrIz0", _m([[1, 0, 0, L["L5"]], [0, 0, -1, 0], [0, 1, 0, 0]])),
-        Joint("PrIz1", 8, +1),
-        Fixed("PrIz2", _m([[-k, 0, -k, 0], [k, 0, -k, 0], [0, -1, 0, L["L6"]]])),
-        Joint("PrIz3", 10, -1),
-        Fixed("PrIz4", _m([[0, 0, 1, 0], [1, 0, 0, 0], [0, 1, 0, 0]])),
-        Joint("PrIz5", 12, +1),
-        Fixed("PrIz6", _m([[1, 0, 0, -L["L7"]], [0, 1, 0, L["L8"]], [0, 0, 1, 0]])),
-        Joint("PrIz7", 14, -1),
-        Fixed("PrIz8", _m([[0, -1, 0, -L["L7"]], [1, 0, 0, -L["L8"]], [0, 0, 1, 0]])),
-        Joint("PrIz9", 16, -1),
-        Fixed("PrIz10", _m([[0, 0, 1, 0], [1, 0, 0, 0], [0, 1, 0, 0]])),
-        Joint("PrIz11", 18, +1),
-        Fixed("PrIz12", _m([[0, -1, 0, L["L9"]], [-1, 0, 0, 0], [0, 0, -1, 0]])),
-    ),
-)
 
-CHAINS: dict[str, Chain] = {c.name: c for c in (RIGHT_ARM, LEFT_ARM, RIGHT_LEG, LEFT_LEG)}
+CHAINS: dict[str, Chain] = make_chains()
+RIGHT_ARM, LEFT_ARM, RIGHT_LEG, LEFT_LEG = (CHAINS[n] for n in ("r_arm", "l_arm", "r_leg", "l_leg"))
+
 
 #: Foot corners in the foot (sole) frame 12, mm (kinematics.md §11 reading (a)). Right foot;
 #: the left foot is the mirror image (x → −x).

@@ -25,7 +25,7 @@ from numpy.typing import ArrayLike
 from .chains import LENGTHS
 from .transforms import Array, SinCosWorkspace, sincos_into
 
-__all__ = ["leg_pose", "LEG_IDS", "CHUNK"]
+__all__ = ["leg_pose", "leg_positions", "LEG_IDS", "CHUNK"]
 
 #: Motor ids of each leg, in joint-vector order (yaw, roll, pitch, knee, ankle pitch, ankle roll).
 LEG_IDS = {"r": (7, 9, 11, 13, 15, 17), "l": (8, 10, 12, 14, 16, 18)}
@@ -236,3 +236,121 @@ def _scalar(q: Array, mirror: bool, ankle: bool) -> Array:
         if ankle:
             T[:3, :2] *= -1.0
     return T
+
+
+def leg_positions(
+    q_rad: ArrayLike, side: str = "r", frame: str = "foot", lengths: dict[str, float] | None = None
+) -> Array:
+    """Only the position of a leg's foot (or ankle) in the pelvis frame: ``(..., 6)`` → ``(..., 3)``.
+
+    The workspace path: the same closed form as :func:`leg_pose` without the rest of the matrix;
+    ``lengths`` overrides L5…L9 (for link-length sweeps).
+    """
+    L = {"L5": _L5, "L6": _L6, "L7": _L7, "L8": _L8, "L9": _L9, **(lengths or {})}
+    q = np.asarray(q_rad, dtype=np.float64)
+    if q.shape[-1] != 6:
+        raise ValueError(f"a leg has 6 joints, got {q.shape[-1]} values")
+    batch = q.shape[:-1]
+    flat = q if q.ndim == 2 else q.reshape(-1, 6)  # keep a joint-major (transposed) batch as it is
+    n = flat.shape[0]
+    out = np.empty((n, 3))
+    m = min(CHUNK, max(n, 1))
+    a = np.empty((6, m))
+    s = np.empty((6, m))
+    c = np.empty((6, m))
+    sc = SinCosWorkspace((6, m))
+    t = np.empty((10, m))
+    for start in range(0, n, m):
+        stop = min(start + m, n)
+        k = stop - start
+        if k != m:
+            m = k
+            a, s, c, sc, t = (
+                np.empty((6, m)),
+                np.empty((6, m)),
+                np.empty((6, m)),
+                SinCosWorkspace((6, m)),
+                np.empty((10, m)),
+            )
+        _positions(flat[start:stop], out[start:stop], a, s, c, sc, t, side == "l", frame == "foot", L)
+    return out.reshape(batch + (3,))
+
+
+def _positions(q, out, a, S, C, sc, t, mirror, foot, L) -> None:
+    mul = np.multiply
+    np.copyto(a, q.T)
+    if mirror:
+        np.negative(a, out=a)
+    a[0] += np.pi / 4.0
+    sincos_into(a, S, C, sc)
+    s7, s9, s11, s13, s15, s17 = S
+    c7, c9, c11, c13, c15, c17 = C
+    X0, Y0, a1, b1, u, v, px, py, pz, w = t
+    L5, L6, L7, L8, L9 = L["L5"], L["L6"], L["L7"], L["L8"], L["L9"]
+    mul(c13, L7, out=X0)
+    X0 += L7
+    mul(s13, L8, out=u)
+    X0 -= u
+    mul(c13, -L8, out=Y0)
+    Y0 += L8
+    mul(s13, L7, out=u)
+    Y0 -= u
+    mul(c11, X0, out=a1)
+    mul(s11, Y0, out=u)
+    a1 -= u
+    mul(s11, X0, out=b1)
+    mul(c11, Y0, out=u)
+    b1 += u
+    mul(s9, a1, out=v)
+    mul(c7, v, out=px)
+    mul(s7, b1, out=u)
+    px += u
+    px -= L5
+    mul(c9, a1, out=py)
+    py += L6
+    np.negative(py, out=py)
+    mul(s7, v, out=pz)
+    mul(c7, b1, out=u)
+    pz -= u
+    if foot:
+        # y column of the foot rotation: (c7 C01 − s7 sα c17, C11, s7 C01 + c7 sα c17),
+        # C01 = c9 s17 − s9 cα c17, C11 = s9 s17 + c9 cα c17, α = θ11 − θ13 − θ15
+        sd, cd = X0, Y0  # reuse
+        mul(s11, c13, out=sd)
+        mul(c11, s13, out=u)
+        sd -= u
+        mul(c11, c13, out=cd)
+        mul(s11, s13, out=u)
+        cd += u
+        sa, ca = a1, b1
+        mul(sd, c15, out=sa)
+        mul(cd, s15, out=u)
+        sa -= u
+        mul(cd, c15, out=ca)
+        mul(sd, s15, out=u)
+        ca += u
+        ca *= c17  # cα c17
+        sa *= c17  # sα c17 (= C21)
+        mul(c9, s17, out=v)
+        mul(s9, ca, out=u)
+        v -= u  # C01
+        mul(s9, s17, out=w)
+        mul(c9, ca, out=u)
+        w += u  # C11
+        w *= L9
+        py -= w
+        mul(c7, v, out=w)
+        mul(s7, sa, out=u)
+        w -= u
+        w *= L9
+        px -= w
+        mul(s7, v, out=w)
+        mul(c7, sa, out=u)
+        w += u
+        w *= L9
+        pz -= w
+    if mirror:
+        np.negative(px, out=px)
+    out[:, 0] = px
+    out[:, 1] = py
+    out[:, 2] = pz

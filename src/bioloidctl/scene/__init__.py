@@ -1,1 +1,1 @@
-"""(planned: see the open issues)"""
+"""Scenes and files written for people and other tools (reports, point clouds, meshes)."""

@@ -1,0 +1,292 @@
+"""``bioloidctl workspace``: reachable-workspace sweeps and their reports."""
+
+from __future__ import annotations
+
+import json
+import time
+from pathlib import Path
+from typing import Any, Optional
+
+import numpy as np
+import typer
+
+from ..errors import UsageError
+from ..kinematics import tree_of
+from ..kinematics import workspace as W
+from ..kinematics.chains import LENGTHS
+from ..kinematics.numeric_ik import NumericIK
+from ..model import pose as posemod
+from . import options as opt
+from .common import emit_json, err_console, handle_errors
+
+LIMB_FRAMES = {
+    "r_leg": ("pelvis", {"r_foot": "foot", "r_ankle": "ankle"}),
+    "l_leg": ("pelvis", {"l_foot": "foot", "l_ankle": "ankle"}),
+    "r_arm": ("torso", {"r_hand": "hand"}),
+    "l_arm": ("torso", {"l_hand": "hand"}),
+}
+
+
+def _spec(
+    robot,
+    chain: str,
+    frame: str | None,
+    relative_to: str | None,
+    lengths: dict[str, float] | None,
+    limits_deg: np.ndarray,
+    builtin_geometry: bool,
+) -> tuple[W.Spec, str, str]:
+    ids_all = robot.motor_ids
+    if chain in LIMB_FRAMES and builtin_geometry:
+        base, frames = LIMB_FRAMES[chain]
+        frame = frame or next(iter(frames))
+        rel = relative_to or base
+        if frame in frames and rel == base:
+            ids = W.limb_spec(chain, frames[frame], np.zeros((1, 2))).ids
+            lim = np.radians(limits_deg[[ids_all.index(i) for i in ids]])
+            return W.limb_spec(chain, frames[frame], lim, lengths), frame, rel
+    if lengths:
+        raise UsageError("link-length sweeps need a built-in limb (r_leg, l_leg, r_arm, l_arm) in its base frame")
+    if chain in LIMB_FRAMES:
+        base, frames = LIMB_FRAMES[chain]
+        a, b = base, frame or next(iter(frames))
+    elif ":" in chain:
+        a, b = chain.split(":", 1)
+        b = frame or b
+    else:
+        raise UsageError(f"unknown chain {chain!r}; use r_leg, l_leg, r_arm, l_arm or FRAME:FRAME", where="--chain")
+    rel = relative_to or a
+    tree = tree_of(robot)
+    solver = NumericIK(tree, b, rel)
+    cols = list(solver.joint_index)
+    lim = np.radians(limits_deg[cols])
+    q_rest = np.radians(posemod.init_pose(robot))
+    # a radius that bounds every reachable point: the lengths of the parts on the path
+    path = set(solver._path(tree.frame(b).part)) ^ set(solver._path(tree.frame(rel).part))
+    bound = sum(float(np.linalg.norm(tree.parts[i].T[:3, 3])) for i in path)
+    bound += float(np.linalg.norm(tree.frame(b).offset[:3, 3])) + float(np.linalg.norm(tree.frame(rel).offset[:3, 3]))
+
+    def full(q: np.ndarray) -> np.ndarray:
+        Q = np.tile(q_rest, (len(q), 1))
+        Q[:, cols] = q
+        return Q
+
+    def fk_pos(q):
+        return tree.relative([b], full(q), rel)[b][1][:, :3, 3]
+
+    def fk_rot(q):
+        return tree.relative([b], full(q), rel)[b][1][:, :3, :3]
+
+    return W.Spec(solver.joints, lim, fk_pos, fk_rot, np.zeros(3), bound + 1.0), b, rel
+
+
+def _parse_sweep(text: str) -> tuple[str, np.ndarray]:
+    try:
+        name, rng = text.split("=", 1)
+        a, b, n = rng.split(":")
+        values = np.linspace(float(a), float(b), int(n))
+    except ValueError:
+        raise UsageError(
+            f"{text!r}: expected PARAM=START:STOP:COUNT, e.g. L7=60:90:7 or id13.min=-142:-60:5", where="--sweep"
+        ) from None
+    name = name.strip()
+    if not (name in LENGTHS or (name.startswith("id") and name.endswith((".min", ".max")))):
+        raise UsageError(f"unknown parameter {name!r}: use L0…L9 or idN.min / idN.max", where="--sweep")
+    if len(values) < 2:
+        raise UsageError("a sweep needs at least 2 values", where="--sweep")
+    return name, values
+
+
+@handle_errors
+def workspace_command(
+    chain: str = typer.Option(..., "--chain", "-c", help="r_arm, l_arm, r_leg, l_leg, or FRAME:FRAME."),
+    frame: Optional[str] = typer.Option(None, "--frame", "-f", help="End frame (default: foot / hand)."),
+    relative_to: Optional[str] = typer.Option(None, "--relative-to", "-r", help="Reference (default: pelvis / torso)."),
+    samples: int = typer.Option(1_000_000, "--samples", "-n", help="Number of samples (random or sobol)."),
+    grid: Optional[float] = typer.Option(None, "--grid", help="Grid step in degrees (implies --sampler grid)."),
+    sampler: str = typer.Option("random", "--sampler", help="random, sobol or grid."),
+    seed: int = typer.Option(0, "--seed", help="Random seed (same seed, same numbers, on any engine)."),
+    voxel: float = typer.Option(5.0, "--voxel", help="Voxel edge (mm)."),
+    constraint: Optional[str] = typer.Option(None, "--constraint", help='Keep samples meeting it: "sole-flat:2deg".'),
+    sweep_param: Optional[str] = typer.Option(
+        None, "--sweep", help="Also sweep a parameter: L0…L9 or idN.min/idN.max = START:STOP:COUNT."
+    ),
+    engine: str = typer.Option("local", "--engine", help="local or dask."),
+    scheduler: Optional[str] = typer.Option(
+        None, "--scheduler", help="Dask scheduler address (default: a local cluster)."
+    ),
+    out: Path = typer.Option(..., "-o", "--out", help="Report folder (created; files replaced when complete)."),
+    model: Optional[Path] = opt.ModelOpt,
+    limits: Optional[Path] = opt.LimitsOpt,
+    chunk: int = typer.Option(W.CHUNK, "--chunk", help="Samples per chunk (memory per worker).", hidden=True),
+) -> None:
+    """Sample a chain's joints within their limits and report where its end frame reaches.
+
+    Writes DIR/report.json (volumes, convergence, convex hull, bounding box, reach, extents,
+    orientation histograms), report.md, points.ply, voxels.glb and PNG plots; prints report.json's
+    summary on stdout.
+    """
+    if sampler not in ("random", "sobol", "grid"):
+        raise UsageError(f"unknown sampler {sampler!r}; use random, sobol or grid", where="--sampler")
+    if grid is not None:
+        sampler = "grid"
+    if sampler == "grid" and grid is None:
+        raise UsageError("--sampler grid needs --grid STEP_DEG")
+    if engine not in ("local", "dask"):
+        raise UsageError(f"unknown engine {engine!r}; use local or dask", where="--engine")
+    if samples <= 0 and sampler != "grid":
+        raise UsageError("--samples must be positive")
+    if chunk <= 0:
+        raise UsageError("--chunk must be positive")
+    robot = opt.load_model(model, limits)
+    from ..model import builtin
+
+    same = robot.parts == builtin().parts
+    cons = W.Constraint.parse(constraint)
+    limits_deg = robot.limits_deg()
+    spec, frame_name, rel = _spec(robot, chain, frame, relative_to, None, limits_deg, same)
+
+    def run(spec_: W.Spec, label: str) -> tuple[W.Accumulator, float]:
+        from rich.progress import BarColumn, Progress, TextColumn, TimeRemainingColumn
+
+        mapper = None
+        if engine == "dask":
+            from ..kinematics.workspace_engines import dask_mapper
+
+            mapper = dask_mapper(scheduler)
+        total = samples if sampler != "grid" else int(np.prod([len(g) for g in W.make_grid(spec_.limits_rad, grid)]))
+        t0 = time.perf_counter()
+        with Progress(
+            TextColumn(label),
+            BarColumn(),
+            TextColumn("{task.completed:,}/{task.total:,}"),
+            TimeRemainingColumn(),
+            console=err_console,
+            transient=True,
+        ) as prog:
+            task = prog.add_task(label, total=total)
+            acc = W.sweep(
+                spec_, samples, voxel, sampler, seed, cons, grid, mapper, lambda k: prog.advance(task, k), chunk
+            )
+        return acc, time.perf_counter() - t0
+
+    try:
+        acc, elapsed = run(spec, "sampling")
+        report = _report(
+            acc, chain, frame_name, rel, sampler, seed, voxel, constraint, engine, elapsed, spec, limits_deg, robot
+        )
+        sweep_rows = None
+        if sweep_param:
+            name, values = _parse_sweep(sweep_param)
+            sweep_rows = []
+            for v in values:
+                if name in LENGTHS:
+                    s2, _, _ = _spec(robot, chain, frame, relative_to, {name: float(v)}, limits_deg, same)
+                else:
+                    mid, which = int(name[2:].split(".")[0]), name.split(".")[1]
+                    if mid not in robot.motor_ids:
+                        raise UsageError(f"id {mid} is not a motor", where="--sweep")
+                    ld = limits_deg.copy()
+                    ld[robot.motor_ids.index(mid), 0 if which == "min" else 1] = v
+                    s2, _, _ = _spec(robot, chain, frame, relative_to, None, ld, same)
+                a2, _ = run(s2, f"{name}={v:g}")
+                sweep_rows.append(
+                    {
+                        "parameter": name,
+                        "value": float(v),
+                        "voxel_volume_mm3": a2.voxel_count() * voxel**3,
+                        "reach_mm": a2.reach,
+                        "accepted_samples": a2.kept,
+                    }
+                )
+            report["sweep"] = sweep_rows
+    except KeyboardInterrupt:
+        err_console.print("interrupted: no report written", markup=False)
+        raise typer.Exit(130) from None
+    from ..scene.workspace_report import write_report
+
+    pts = np.concatenate(acc.points) if acc.points else np.zeros((0, 3))
+    occ = acc.occupied.reshape(acc.grid.shape)
+    files = write_report(out, report, occ, acc.grid.origin, voxel, pts)
+    if sweep_rows:
+        _write_sweep(out, sweep_rows)
+        files += ["sweep.csv", "sweep.png"]
+    report["files"] = sorted(files)
+    emit_json({k: v for k, v in report.items() if k not in ("orientation_deg",)})
+
+
+def _report(
+    acc: W.Accumulator, chain, frame, rel, sampler, seed, voxel, constraint, engine, elapsed, spec, limits_deg, robot
+) -> dict[str, Any]:
+    v3 = voxel**3
+    n = acc.samples
+    marks = sorted(acc.milestones)
+    occ_flat = np.nonzero(acc.occupied)[0]
+    hull = W.convex_hull_volume(acc.grid.centers(occ_flat)) if len(occ_flat) else 0.0
+    pry = {}
+    for i, k in enumerate(("pitch", "roll", "yaw")):
+        pry[k] = {
+            "min": float(acc.pry_min[i]) if acc.oriented else None,
+            "max": float(acc.pry_max[i]) if acc.oriented else None,
+            "bin_edges": W.PRY_BINS[i].tolist(),
+            "counts": acc.hist[i].tolist(),
+        }
+    ok = acc.kept > 0
+    return {
+        "chain": chain,
+        "frame": frame,
+        "relative_to": rel,
+        "joint_ids": list(spec.ids),
+        "limits_deg": {str(m): list(map(float, limits_deg[robot.motor_ids.index(m)])) for m in spec.ids},
+        "sampler": sampler,
+        "seed": seed,
+        "engine": engine,
+        "samples": n,
+        "accepted_samples": acc.kept,
+        "constraint": constraint,
+        "voxel_mm": voxel,
+        "voxel_count": acc.voxel_count(),
+        "voxel_volume_mm3": acc.voxel_count() * v3,
+        "voxel_volume_quarter_mm3": acc.milestones.get(n // 4, 0) * v3,
+        "voxel_volume_half_mm3": acc.milestones.get(n // 2, 0) * v3,
+        "convergence": {"samples": marks, "voxel_volume_mm3": [acc.milestones[m] * v3 for m in marks]},
+        "convex_hull_volume_mm3": hull,
+        "bbox_mm": [acc.lo.tolist(), acc.hi.tolist()] if ok else None,
+        "extents_mm": dict(zip("xyz", (acc.hi - acc.lo).tolist())) if ok else None,
+        "reach_mm": acc.reach,
+        "orientation_samples": acc.oriented,
+        "orientation_deg": pry,
+        "elapsed_s": elapsed,
+        "samples_per_s": n / elapsed if elapsed > 0 else None,
+    }
+
+
+def _write_sweep(out: Path, rows: list[dict[str, Any]]) -> None:
+    import io
+
+    from ..fileio import write_atomic
+
+    lines = ["parameter,value,voxel_volume_mm3,reach_mm,accepted_samples"]
+    lines += [
+        f"{r['parameter']},{r['value']!r},{r['voxel_volume_mm3']!r},{r['reach_mm']!r},{r['accepted_samples']}"
+        for r in rows
+    ]
+    write_atomic(out / "sweep.csv", ("\n".join(lines) + "\n").encode())
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(6, 4), dpi=100)
+    ax.plot([r["value"] for r in rows], [r["voxel_volume_mm3"] / 1e3 for r in rows], "o-")
+    ax.set_xlabel(rows[0]["parameter"])
+    ax.set_ylabel("voxel volume (cm³)")
+    ax.grid(alpha=0.3)
+    buf = io.BytesIO()
+    fig.tight_layout()
+    fig.savefig(buf, format="png")
+    plt.close(fig)
+    write_atomic(out / "sweep.png", buf.getvalue())
+    report = json.loads((out / "report.json").read_text())
+    report["sweep"] = rows
+    write_atomic(out / "report.json", (json.dumps(report, indent=2) + "\n").encode())
