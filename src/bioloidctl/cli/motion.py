@@ -306,3 +306,49 @@ def play_cmd(
         bus.close()
     if loops:
         err_console.print(f"note: page {page}'s links loop; each page was played once", markup=False)
+
+
+@motion_app.command("export")
+@handle_errors
+def export_cmd(
+    path: Path = FileArg,
+    page: int = typer.Option(..., "--page", "-p", help="Page number (1-based)."),
+    out: Path = typer.Option(..., "-o", "--out", help="Output .glb or .gltf."),
+    rate: float = typer.Option(30.0, "--rate", help="Key frames per second."),
+    follow: bool = typer.Option(True, "--follow/--no-follow", help="Also the pages linked by next (once each)."),
+    markers: str = typer.Option("none", "--markers", help="frames,joints (they move with the parts) or none."),
+    model: Optional[Path] = opt.ModelOpt,
+    limits: Optional[Path] = opt.LimitsOpt,
+) -> None:
+    """The model animated by the page(s): one glTF animation per page, valid glTF 2.0."""
+    from ..kinematics import tree_of
+    from ..scene import gltf
+    from ..scene.animate import joint_animation
+    from ..scene.compose import compose
+
+    if out.suffix.lower() not in (".glb", ".gltf"):
+        raise UsageError("the output must be .glb or .gltf", where="-o")
+    if rate <= 0 or rate > 1000:
+        raise UsageError(f"--rate {rate} must be in (0, 1000]")
+    mk = set() if markers.strip() == "none" else {m.strip() for m in markers.split(",") if m.strip()}
+    if mk - {"frames", "joints"}:
+        raise UsageError("--markers takes frames,joints or none (the skeleton cannot move)", where="--markers")
+    robot = opt.load_model(model, limits)
+    m = mtn.load(path)
+    pages, _ = playback.sequence(m, page, follow)
+    if not any(p.steps for p in pages):
+        raise UsageError(f"page {page} has no steps", where=str(path))
+    tree = tree_of(robot)
+    first = np.array(next(p for p in pages if p.steps).steps[0].positions, dtype=float)
+    scene = compose(robot, tree, _angles(robot, first[None])[0], markers=mk)
+    anims = []
+    start = None
+    for p in pages:
+        if not p.steps:
+            continue
+        segs = playback.schedule([p], start)
+        t, pos, _, _ = playback.sample(segs, rate)
+        anims.append(joint_animation(scene, tree, f"page {p.number} {p.name}".strip(), t, _angles(robot, pos)))
+        start = np.array(p.steps[-1].positions, dtype=float)
+    gltf.write(scene, out, anims)
+    emit_json({"output": str(out), "animations": [a.name for a in anims], "bytes": out.stat().st_size})

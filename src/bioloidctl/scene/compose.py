@@ -1,0 +1,219 @@
+"""Compose a posed robot scene from a model: one node per part in the tree's hierarchy, the
+report's frame markers, joint axes and the kinematic skeleton."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from ..errors import UsageError
+from ..kinematics.transforms import invert, rot_axis, translation
+from ..kinematics.tree import TreeKinematics
+from ..model.robot import Robot
+from .parts import Mesh, PartError, cylinder, find_part, load_file, merge, stand_in
+
+REPORT_FRAMES = (
+    "torso",
+    "pelvis",
+    "r_shoulder",
+    "l_shoulder",
+    "r_hip",
+    "l_hip",
+    "r_hand",
+    "l_hand",
+    "r_ankle",
+    "l_ankle",
+    "r_foot",
+    "l_foot",
+)
+GROUPS = ("torso", "r_arm", "l_arm", "r_leg", "l_leg", "motors", "frames", "joints", "skeleton")
+DEFAULT_COLORS = {
+    "torso": (0.55, 0.55, 0.6),
+    "r_arm": (0.85, 0.45, 0.2),
+    "l_arm": (0.2, 0.5, 0.85),
+    "r_leg": (0.8, 0.3, 0.3),
+    "l_leg": (0.3, 0.45, 0.8),
+    "motors": (0.15, 0.15, 0.15),
+    "frames": (1, 1, 1),
+    "joints": (0.95, 0.8, 0.1),
+    "skeleton": (0.1, 0.8, 0.2),
+}
+AXIS_COLORS = ((1.0, 0.0, 0.0), (0.0, 0.8, 0.0), (0.0, 0.2, 1.0))
+
+
+@dataclass
+class Node:
+    name: str
+    parent: int
+    T: np.ndarray  # (4, 4) in the parent, mm
+    mesh: Mesh | None = None
+    group: str = "torso"
+    color: tuple[float, float, float] | None = None
+    motor_id: int | None = None
+    lines: np.ndarray | None = None  # (k, 2, 3) line segments, mm, for the skeleton
+    part_index: int | None = None
+
+
+@dataclass
+class Scene:
+    nodes: list[Node] = field(default_factory=list)
+    colors: dict[str, tuple[float, float, float]] = field(default_factory=lambda: dict(DEFAULT_COLORS))
+    transparency: dict[str, float] = field(default_factory=dict)
+    warnings: list[str] = field(default_factory=list)
+
+    def add(self, node: Node) -> int:
+        self.nodes.append(node)
+        return len(self.nodes) - 1
+
+    def color_of(self, node: Node) -> tuple[float, float, float]:
+        return node.color or self.colors.get(node.group, (0.7, 0.7, 0.7))
+
+    def world(self) -> list[np.ndarray]:
+        out: list[np.ndarray] = []
+        for n in self.nodes:
+            out.append(n.T if n.parent < 0 else out[n.parent] @ n.T)
+        return out
+
+
+def parse_color(text: str) -> tuple[str, tuple[float, float, float]]:
+    g, _, c = text.partition("=")
+    c = c.strip().lstrip("#")
+    if g not in GROUPS or len(c) != 6:
+        raise UsageError(f"{text!r}: expected GROUP=#rrggbb with GROUP one of {', '.join(GROUPS)}", where="--color")
+    try:
+        return g, tuple(int(c[i : i + 2], 16) / 255 for i in (0, 2, 4))  # type: ignore[return-value]
+    except ValueError:
+        raise UsageError(f"{text!r}: {c!r} is not a hex colour", where="--color") from None
+
+
+def parse_transparency(text: str) -> tuple[str, float]:
+    g, _, v = text.partition("=")
+    try:
+        t = float(v)
+    except ValueError:
+        t = -1.0
+    if g not in GROUPS or not 0 <= t <= 1:
+        raise UsageError(f"{text!r}: expected GROUP=0…1 with GROUP one of {', '.join(GROUPS)}", where="--transparency")
+    return g, t
+
+
+def _limb_group(ids: list[int]) -> str:
+    for i in ids:
+        if i in (1, 3, 5):
+            return "r_arm"
+        if i in (2, 4, 6):
+            return "l_arm"
+        if i >= 7:
+            return "r_leg" if i % 2 else "l_leg"
+    return "torso"
+
+
+def _triad(length: float, radius: float) -> list[tuple[Mesh, tuple[float, float, float]]]:
+    return [(cylinder(radius, 0, length, 8, axis=a), AXIS_COLORS[a]) for a in range(3)]
+
+
+def compose(
+    robot: Robot,
+    tree: TreeKinematics,
+    q_deg: np.ndarray,
+    parts_dir: str | None = None,
+    tolerance_mm: float = 0.1,
+    strict: bool = False,
+    markers: set[str] | None = None,
+    use_cache: bool = True,
+) -> Scene:
+    """The posed scene. ``q_deg``: ``(n,)`` in ``robot.motor_ids`` order."""
+    markers = {"frames", "joints", "skeleton"} if markers is None else markers
+    q = np.radians(np.asarray(q_deg, dtype=np.float64))
+    scene = Scene()
+    loaded: dict[str, tuple[Mesh, Mesh | None]] = {}
+    parts = tree.parts
+    node_of_part: dict[int, int] = {}
+    ancestors_ids: dict[int, list[int]] = {}
+    missing: set[str] = set()
+    for i, p in enumerate(parts):
+        ids = ([p.motor_id] if p.motor_id is not None else []) + (ancestors_ids[p.parent] if p.parent >= 0 else [])
+        ancestors_ids[i] = ids
+        group = _limb_group(list(reversed(ids)))
+        if p.name not in loaded:
+            f = find_part(p.name, parts_dir)
+            if f is None:
+                if parts_dir:
+                    if strict:
+                        raise PartError(f"no mesh file for part {p.name!r}", where=str(parts_dir))
+                    missing.add(p.name)
+                loaded[p.name] = stand_in(p.name)
+            else:
+                loaded[p.name] = (load_file(f, tolerance_mm, use_cache), None)
+        body, horn = loaded[p.name]
+        J = rot_axis(p.sign * q[p.joint], p.axis) if p.joint >= 0 else np.eye(4)
+        label = f"{p.name} (id {p.motor_id})" if p.motor_id is not None else p.name
+        parent = node_of_part.get(p.parent, -1)
+        idx = scene.add(
+            Node(
+                f"{label} #{i}",
+                parent,
+                p.T @ J,
+                None,
+                "motors" if p.motor_id else group,
+                motor_id=p.motor_id,
+                part_index=i,
+            )
+        )
+        node_of_part[i] = idx
+        Jinv = invert(J)
+        moving_is_body = p.motor_type != "horn"
+        if p.motor_id is not None and horn is not None:
+            fixed_mesh, moving_mesh = (horn, body) if moving_is_body else (body, horn)
+            scene.nodes[idx].mesh = moving_mesh
+            scene.add(Node(f"{label} fixed side #{i}", idx, Jinv, fixed_mesh, "motors", motor_id=p.motor_id))
+        else:
+            scene.nodes[idx].mesh = body
+            if p.motor_id is None:
+                scene.nodes[idx].group = group
+        if "joints" in markers and p.joint >= 0:
+            axis_mesh = cylinder(2.5, -22, 22, 12, axis=p.axis)
+            scene.add(Node(f"axis {p.motor_id}", idx, np.eye(4), axis_mesh, "joints"))
+            for k, (m, col) in enumerate(_triad(12, 0.8)):
+                scene.add(Node(f"joint frame {p.motor_id} {'xyz'[k]}", idx, np.eye(4), m, "joints", color=col))
+    if missing:
+        scene.warnings.append(f"no mesh in {parts_dir} for {', '.join(sorted(missing))}: built-in stand-ins used")
+    if "frames" in markers:
+        for name in REPORT_FRAMES:
+            if name not in tree.frames:
+                continue
+            f = tree.frames[name]
+            if f.part < 0:
+                continue
+            fidx = scene.add(Node(f"frame {name}", node_of_part[f.part], f.offset, None, "frames"))
+            for k, (m, col) in enumerate(_triad(30, 1.5)):
+                scene.add(Node(f"frame {name} {'xyz'[k]}", fidx, np.eye(4), m, "frames", color=col))
+    if "skeleton" in markers:
+        world = tree.part_poses(q)
+        segs = []
+        for i, p in enumerate(parts):
+            if p.parent >= 0:
+                segs.append([world[p.parent][:3, 3], world[i][:3, 3]])
+        for name, fr in tree.frames.items():  # the limb ends
+            if name in ("r_hand", "l_hand", "r_foot", "l_foot") and fr.part >= 0:
+                segs.append([world[fr.part][:3, 3], (world[fr.part] @ fr.offset)[:3, 3]])
+        if segs:
+            scene.add(Node("skeleton", -1, np.eye(4), None, "skeleton", lines=np.asarray(segs)))
+    return scene
+
+
+def merged_world_mesh(scene: Scene, groups: set[str] | None = None) -> tuple[Mesh, list[tuple[float, float, float]]]:
+    """Every mesh of the scene in world coordinates (mm), with a colour per face (for previews)."""
+    world = scene.world()
+    meshes, cols = [], []
+    for n, W in zip(scene.nodes, world):
+        if n.mesh is None or (groups is not None and n.group not in groups):
+            continue
+        v = n.mesh.vertices @ W[:3, :3].T + W[:3, 3]
+        meshes.append(Mesh(v, n.mesh.faces))
+        cols += [scene.color_of(n)] * len(n.mesh.faces)
+    return (merge(*meshes) if meshes else Mesh(np.zeros((0, 3)), np.zeros((0, 3), int))), cols
+
+
+__all__ = ["Node", "Scene", "compose", "parse_color", "parse_transparency", "translation", "merged_world_mesh"]

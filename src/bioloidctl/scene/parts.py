@@ -1,0 +1,282 @@
+"""Part meshes: CAD (IGES, STEP via cascadio), mesh files (STL, OBJ, PLY, GLB, DAE via trimesh),
+a cache of tessellations, unit normalisation to millimetres, and built-in stand-ins.
+
+OpenCASCADE prints to stdout at C level: every CAD read runs with file descriptor 1 redirected,
+so stdout carries only data.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import hashlib
+import io
+import os
+import re
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from ..errors import BioloidError
+
+CAD_EXT = (".igs", ".iges", ".stp", ".step")
+MESH_EXT = (".stl", ".obj", ".ply", ".glb", ".gltf", ".dae", ".off")
+IGES_UNITS_MM = {
+    1: 25.4,
+    2: 1.0,
+    4: 304.8,
+    5: 1_609_344.0,
+    6: 1000.0,
+    7: 1e6,
+    8: 0.0254,
+    9: 0.001,
+    10: 10.0,
+    11: 2.54e-5,
+}
+
+
+class PartError(BioloidError):
+    """A part file that cannot be read."""
+
+
+@dataclass
+class Mesh:
+    """A triangle mesh in millimetres: ``vertices`` (n, 3) float64, ``faces`` (m, 3) int."""
+
+    vertices: np.ndarray
+    faces: np.ndarray
+    source: str = "stand-in"
+
+    @property
+    def extents(self) -> np.ndarray:
+        return self.vertices.max(axis=0) - self.vertices.min(axis=0) if len(self.vertices) else np.zeros(3)
+
+
+@contextlib.contextmanager
+def quiet_stdout():
+    """Redirect the process's file descriptor 1 (C-level prints) to stderr while inside."""
+    import sys
+
+    try:
+        sys.stdout.flush()
+        fd = sys.stdout.fileno()
+    except (AttributeError, OSError, ValueError):
+        yield
+        return
+    saved = os.dup(fd)
+    try:
+        os.dup2(sys.stderr.fileno() if hasattr(sys.stderr, "fileno") else os.open(os.devnull, os.O_WRONLY), fd)
+        yield
+    finally:
+        _flush_c_stdio()  # what the C library buffered goes to the redirected descriptor too
+        try:
+            sys.stdout.flush()
+        except (OSError, ValueError):
+            pass
+        os.dup2(saved, fd)
+        os.close(saved)
+
+
+def _flush_c_stdio() -> None:
+    try:
+        import ctypes
+
+        ctypes.CDLL(None).fflush(None)
+    except (OSError, AttributeError, TypeError):
+        pass
+
+
+def iges_unit_mm(data: bytes) -> float:
+    """Millimetres per IGES model unit, from the Global section (parameters 14 and 15)."""
+    text = data.decode("latin-1", errors="replace")
+    glob = "".join(line[:72] for line in text.splitlines() if len(line) >= 73 and line[72] == "G")
+    if not glob:
+        return 1.0
+    pd, rd = ",", ";"
+    m = re.match(r"1H(.)(,|.)1H(.)", glob)
+    if m:
+        pd = m.group(1)
+        rd = m.group(3)
+    params: list[str] = []
+    i, cur = 0, ""
+    while i < len(glob):
+        h = re.match(r"\s*(\d+)H", glob[i:])
+        if h and not cur.strip():
+            n = int(h.group(1))
+            start = i + h.end()
+            cur = glob[start : start + n]
+            i = start + n
+            continue
+        ch = glob[i]
+        if ch in (pd, rd):
+            params.append(cur.strip())
+            cur = ""
+            if ch == rd:
+                break
+        else:
+            cur += ch
+        i += 1
+    try:
+        flag = int(float(params[13]))
+    except (IndexError, ValueError):
+        return 1.0
+    if flag == 3 and len(params) > 14:
+        name = params[14].upper().strip("'\" ")
+        return {"MM": 1.0, "M": 1000.0, "IN": 25.4, "INCH": 25.4, "CM": 10.0, "FT": 304.8, "UM": 0.001}.get(name, 1.0)
+    return IGES_UNITS_MM.get(flag, 1.0)
+
+
+def cache_dir() -> Path:
+    base = os.environ.get("BIOLOIDCTL_CACHE") or os.path.join(
+        os.environ.get("XDG_CACHE_HOME", os.path.expanduser("~/.cache")), "bioloidctl", "parts"
+    )
+    return Path(base)
+
+
+def load_file(path: str | os.PathLike[str], tolerance_mm: float = 0.1, use_cache: bool = True) -> Mesh:
+    """A part file as one mesh in millimetres."""
+    p = Path(path)
+    try:
+        data = p.read_bytes()
+    except OSError as exc:
+        raise PartError(f"cannot read: {exc.strerror}", where=str(p)) from None
+    ext = p.suffix.lower()
+    key = hashlib.sha256(data + f"|{tolerance_mm}|{ext}".encode()).hexdigest()[:32]
+    cached = cache_dir() / f"{key}.npz"
+    if use_cache and cached.exists():
+        with np.load(cached) as z:
+            return Mesh(z["v"], z["f"], str(p))
+    if ext in CAD_EXT:
+        mesh = _load_cad(data, ext, tolerance_mm, str(p))
+    elif ext in MESH_EXT:
+        mesh = _load_mesh(data, ext, str(p))
+    else:
+        raise PartError(f"unsupported part format {ext!r}", where=str(p))
+    if use_cache:
+        try:
+            cached.parent.mkdir(parents=True, exist_ok=True)
+            tmp = cached.with_suffix(".tmp.npz")
+            np.savez(tmp, v=mesh.vertices, f=mesh.faces)
+            os.replace(tmp, cached)
+        except OSError:
+            pass  # a read-only cache is not an error
+    return mesh
+
+
+def _to_mesh(scene_or_mesh, source: str, scale: float) -> Mesh:
+    import trimesh
+
+    m = scene_or_mesh
+    if isinstance(m, trimesh.Scene):
+        m = m.to_geometry() if hasattr(m, "to_geometry") else m.dump(concatenate=True)
+    if not isinstance(m, trimesh.Trimesh) or len(m.faces) == 0:
+        raise PartError("no triangles in the file", where=source)
+    return Mesh(np.asarray(m.vertices, dtype=np.float64) * scale, np.asarray(m.faces, dtype=np.int64), source)
+
+
+def _load_cad(data: bytes, ext: str, tol_mm: float, source: str) -> Mesh:
+    try:
+        import cascadio
+    except ImportError:
+        raise PartError("IGES and STEP parts need cascadio: pip install cascadio", where=source) from None
+    import trimesh
+
+    iges = ext in (".igs", ".iges")
+    unit = iges_unit_mm(data) if iges else 1000.0  # cascadio returns STEP in metres, IGES in file units
+    tol_file = tol_mm / unit
+    with quiet_stdout():
+        try:
+            glb = cascadio.load(data, file_type="iges" if iges else "step", tol_linear=tol_file)
+        except Exception as exc:  # OpenCASCADE reports failures as plain exceptions
+            raise PartError(f"OpenCASCADE could not read it: {exc}", where=source) from None
+    scene = trimesh.load(io.BytesIO(glb), file_type="glb")
+    return _to_mesh(scene, source, unit)
+
+
+def _load_mesh(data: bytes, ext: str, source: str) -> Mesh:
+    import trimesh
+
+    try:
+        loaded = trimesh.load(io.BytesIO(data), file_type=ext.lstrip("."), force=None)
+    except Exception as exc:  # trimesh raises many types on bad files
+        raise PartError(f"cannot read the mesh: {exc}", where=source) from None
+    scale = 1000.0 if ext in (".glb", ".gltf", ".dae") else 1.0  # glTF (and DAE here) are metres
+    return _to_mesh(loaded, source, scale)
+
+
+def find_part(name: str, parts_dir: str | os.PathLike[str] | None) -> Path | None:
+    """``<name>.igs`` (any supported extension, case-insensitive) in ``parts_dir``."""
+    if not parts_dir:
+        return None
+    d = Path(parts_dir)
+    if not d.is_dir():
+        raise PartError("not a folder", where=str(d))
+    wanted = {name.lower() + e for e in CAD_EXT + MESH_EXT}
+    for f in sorted(d.iterdir()):
+        if f.name.lower() in wanted:
+            return f
+    return None
+
+
+# --- built-in stand-ins ----------------------------------------------------------------------------
+
+
+def box(extents, center=(0.0, 0.0, 0.0)) -> Mesh:
+    ex = np.asarray(extents, float) / 2
+    c = np.asarray(center, float)
+    v = np.array([[x, y, z] for x in (-1, 1) for y in (-1, 1) for z in (-1, 1)], float) * ex + c
+    f = np.array(
+        [
+            [0, 1, 3],
+            [0, 3, 2],
+            [4, 6, 7],
+            [4, 7, 5],
+            [0, 4, 5],
+            [0, 5, 1],
+            [2, 3, 7],
+            [2, 7, 6],
+            [0, 2, 6],
+            [0, 6, 4],
+            [1, 5, 7],
+            [1, 7, 3],
+        ]
+    )
+    return Mesh(v, f)
+
+
+def cylinder(radius: float, z0: float, z1: float, n: int = 20, axis: int = 2) -> Mesh:
+    a = np.linspace(0, 2 * np.pi, n, endpoint=False)
+    ring = np.stack([radius * np.cos(a), radius * np.sin(a)], -1)
+    v = np.concatenate([np.c_[ring, np.full(n, z0)], np.c_[ring, np.full(n, z1)], [[0, 0, z0], [0, 0, z1]]])
+    f = []
+    for i in range(n):
+        j = (i + 1) % n
+        f += [[i, j, n + j], [i, n + j, n + i], [2 * n, j, i], [2 * n + 1, n + i, n + j]]
+    v = v[:, [(k - (2 - axis)) % 3 for k in range(3)]] if axis != 2 else v
+    return Mesh(v, np.array(f))
+
+
+def merge(*meshes: Mesh) -> Mesh:
+    vs, fs, off = [], [], 0
+    for m in meshes:
+        vs.append(m.vertices)
+        fs.append(m.faces + off)
+        off += len(m.vertices)
+    return Mesh(np.concatenate(vs), np.concatenate(fs))
+
+
+def stand_in(name: str) -> tuple[Mesh, Mesh | None]:
+    """A built-in stand-in for a part: (mesh, horn mesh for motors or None)."""
+    n = name.lower()
+    if n in ("ax-12", "ax-12+", "ax-12a", "ax-12w"):
+        # the horn's axis is the joint axis (local z); the body sits behind it (32 × 50 × 40 mm)
+        return box((32, 50, 40), (0, -13.5, -20.5)), cylinder(10, 0, 3)
+    if n == "ax-12_horn":
+        return cylinder(10, 0, 3), None
+    if n == "f51":
+        return box((90, 70, 40), (0, -10, 0)), None
+    if n == "pelvis":
+        return box((104, 20, 50), (0, -5, 0)), None
+    if n.startswith("f"):
+        return box((25, 3, 40)), None  # a bracket plate
+    return box((15, 15, 15)), None

@@ -1,0 +1,241 @@
+"""Conversion: posed scenes to GLB/glTF, VRML97, URDF and PNG, checked by independent readers."""
+
+from __future__ import annotations
+
+import json
+import os
+import shutil
+import struct
+import subprocess
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from bioloidctl.kinematics import fk, tree_of
+from bioloidctl.scene import gltf, vrml
+from bioloidctl.scene.compose import compose
+from bioloidctl.scene.parts import load_file
+from bioloidctl.scene.urdf import COMMUNITY
+from conftest import ROOT, data_file
+
+
+def validator_script() -> Path:
+    for base in [os.environ.get("BIOLOIDCTL_GLTF_VALIDATOR", ""), str(ROOT / ".ci/node")]:
+        if base and (Path(base) / "node_modules/gltf-validator").exists() and shutil.which("node"):
+            script = Path(base) / "validate.js"
+            script.write_text(
+                "const fs=require('fs');const v=require('gltf-validator');"
+                "v.validateBytes(new Uint8Array(fs.readFileSync(process.argv[2]))).then(r=>{"
+                "console.log(JSON.stringify(r.issues))}).catch(e=>{console.error(e);process.exit(2)});"
+            )
+            return script
+    pytest.skip("Khronos glTF-Validator (npm gltf-validator) is not installed (.ci/run installs it)")
+
+
+def validate_gltf(path: Path) -> dict:
+    out = subprocess.run(["node", str(validator_script()), str(path)], capture_output=True, text=True, timeout=120)
+    assert out.returncode == 0, out.stderr
+    return json.loads(out.stdout)
+
+
+def glb_json(data: bytes) -> dict:
+    magic, version, length = struct.unpack("<III", data[:12])
+    assert magic == 0x46546C67 and version == 2 and length == len(data)
+    n, kind = struct.unpack("<II", data[12:20])
+    assert kind == 0x4E4F534A
+    return json.loads(data[20 : 20 + n])
+
+
+@pytest.mark.parametrize("ext", [".glb", ".gltf"])
+def test_gltf_is_valid_and_has_the_tree(cli, tmp_path, ext):
+    out = tmp_path / f"robot{ext}"
+    r = cli("convert", "-o", str(out))
+    assert r.code == 0, r.err
+    assert json.loads(r.out)["output"] == str(out)
+    issues = validate_gltf(out)
+    assert issues["numErrors"] == 0 and issues["numWarnings"] == 0, issues["messages"][:5]
+    doc = glb_json(out.read_bytes()) if ext == ".glb" else json.loads(out.read_text())
+    names = [n["name"] for n in doc["nodes"]]
+    assert any(n.startswith("ax-12 (id 13)") for n in names)
+    motor = next(n for n in doc["nodes"] if n["name"].startswith("ax-12 (id 13)"))
+    assert motor["extras"] == {"motor_id": 13}
+    # hierarchy: id 13 hangs under id 11 under id 9 under id 7 under the pelvis under f51
+    parent = {c: i for i, n in enumerate(doc["nodes"]) for c in n.get("children", [])}
+    chain, i = [], names.index(motor["name"])
+    while i in parent:
+        i = parent[i]
+        chain.append(doc["nodes"][i]["name"].split(" #")[0])
+    assert chain == ["ax-12 (id 11)", "ax-12 (id 9)", "ax-12 (id 7)", "pelvis", "f51"]
+    assert any(n.startswith("frame r_foot") for n in names) and "skeleton" in names
+
+
+def test_gltf_positions_are_the_fk_in_metres(robot):
+    tree = tree_of(robot)
+    q = np.zeros(18)
+    q[12] = -40.0
+    scene = compose(robot, tree, q)
+    world = scene.world()
+    i = next(k for k, n in enumerate(scene.nodes) if n.name == "frame r_foot")
+    want = fk(robot, q, ["r_foot"], "world")["r_foot"][1]
+    assert np.allclose(world[i], want, atol=1e-9)
+    doc, _ = gltf.to_gltf(scene)
+    t = np.zeros(3)  # compose the node translations/rotations of the glTF itself
+
+    def mat(n):
+        M = np.eye(4)
+        if "rotation" in n:
+            x, y, z, w = n["rotation"]
+            M[:3, :3] = [
+                [1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
+                [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
+                [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)],
+            ]
+        M[:3, 3] = n.get("translation", t)
+        return M
+
+    parent = {c: k for k, n in enumerate(doc["nodes"]) for c in n.get("children", [])}
+    M, k = np.eye(4), i
+    while True:
+        M = mat(doc["nodes"][k]) @ M
+        if k not in parent:
+            break
+        k = parent[k]
+    assert np.allclose(M[:3, 3] * 1000, want[:3, 3], atol=1e-4)  # float32 in the file
+    assert np.allclose(M[:3, :3], want[:3, :3], atol=1e-6)
+
+
+def test_vrml_reads_cleanly_in_view3dscene(tmp_path, robot):
+    out = tmp_path / "robot.wrl"
+    scene = compose(robot, tree_of(robot), np.zeros(18))
+    scene.transparency["torso"] = 0.9
+    vrml.write(scene, out)
+    text = out.read_text()
+    assert text.startswith("#VRML V2.0 utf8")
+    assert "DEF pelvis" in text and "transparency 0.9" in text and "IndexedFaceSet" in text and "USE mesh_" in text
+    tool = shutil.which("tovrmlx3d")
+    if tool is None:
+        pytest.skip("tovrmlx3d (Debian view3dscene) is not installed (.ci/run installs it)")
+    r = subprocess.run([tool, str(out)], capture_output=True, text=True, timeout=120)
+    assert r.returncode == 0 and r.stderr.strip() == "", r.stderr[:500]
+    assert "Transform" in r.stdout
+
+
+def test_urdf_fk_matches_in_pinocchio_and_yourdfpy(cli, tmp_path, robot, rng):
+    out = tmp_path / "robot.urdf"
+    r = cli("convert", "-o", str(out))
+    assert r.code == 0, r.err
+    assert (tmp_path / "robot_meshes" / "r_knee_link.stl").exists()
+    lim = robot.limits_deg()
+    qs = rng.uniform(lim[:, 0], lim[:, 1], (20, 18))
+    frames = ["r_foot", "l_foot", "r_hand", "l_hand", "pelvis"]
+    pin = pytest.importorskip("pinocchio", reason="Pinocchio (pip install pin) is not installed")
+    m = pin.buildModelFromUrdf(str(out))
+    d = m.createData()
+    assert m.nq == 18
+    for q in qs:
+        qp = pin.neutral(m)
+        for j, mid in enumerate(robot.motor_ids):
+            qp[m.joints[m.getJointId(COMMUNITY[mid] + "_joint")].idx_q] = np.radians(q[j])
+        pin.framesForwardKinematics(m, d, qp)
+        ref = fk(robot, q, frames, "torso")
+        for f in frames:
+            M = d.oMf[m.getFrameId(f)].homogeneous
+            assert np.abs(M[:3, 3] * 1000 - ref[f][1][:3, 3]).max() < 1e-6
+            assert np.abs(M[:3, :3] - ref[f][1][:3, :3]).max() < 1e-9
+    yourdfpy = pytest.importorskip("yourdfpy", reason="yourdfpy is not installed")
+    u = yourdfpy.URDF.load(str(out))
+    q = qs[0]
+    u.update_cfg({COMMUNITY[mid] + "_joint": np.radians(q[j]) for j, mid in enumerate(robot.motor_ids)})
+    ref = fk(robot, q, ["r_foot"], "torso")["r_foot"][1]
+    assert np.abs(u.get_transform("r_foot", "torso")[:3, 3] * 1000 - ref[:3, 3]).max() < 1e-6
+
+
+@pytest.mark.parametrize("name", ["AX-12A.igs", "AX-12A.stp"])
+def test_real_ax12_cad_same_size_from_iges_and_step(name, tmp_path, monkeypatch):
+    pytest.importorskip("cascadio", reason="cascadio is not installed")
+    monkeypatch.setenv("BIOLOIDCTL_CACHE", str(tmp_path / "cache"))
+    m = load_file(data_file(f"cad/{name}"), tolerance_mm=0.2)
+    ext = np.sort(m.extents)
+    assert np.allclose(ext, [32, 40, 50], atol=0.5)
+    # cached: the second load reads the cache
+    assert list((tmp_path / "cache").glob("*.npz"))
+    again = load_file(data_file(f"cad/{name}"), tolerance_mm=0.2)
+    assert np.array_equal(again.vertices, m.vertices)
+
+
+def test_convert_with_a_parts_folder_keeps_stdout_clean(cli, tmp_path):
+    pytest.importorskip("cascadio", reason="cascadio is not installed")
+    parts = tmp_path / "Models"
+    parts.mkdir()
+    os.symlink(data_file("cad/AX-12A.igs"), parts / "AX-12.IGS")  # case-insensitive lookup
+    out = tmp_path / "robot.glb"
+    env_cache = tmp_path / "cache"
+    os.environ["BIOLOIDCTL_CACHE"] = str(env_cache)
+    try:
+        r = cli("convert", "--parts", str(parts), "--markers", "none", "-o", str(out))
+    finally:
+        del os.environ["BIOLOIDCTL_CACHE"]
+    assert r.code == 0, r.err
+    assert json.loads(r.out)["output"] == str(out)  # stdout: one JSON line, no OpenCASCADE chatter
+    assert "stand-ins used" in r.err and "f51" in r.err  # the other parts are missing → stand-ins
+    r = cli("convert", "--parts", str(parts), "--strict", "-o", str(tmp_path / "x.glb"))
+    assert r.code == 1 and "no mesh file for part" in r.err and not (tmp_path / "x.glb").exists()
+
+
+def test_png_preview(cli, tmp_path):
+    out = tmp_path / "robot.png"
+    r = cli("convert", "--pose", "zero", "--view", "front", "--color", "r_leg=#ff0000", "-o", str(out))
+    assert r.code == 0, r.err
+    assert out.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+
+
+@pytest.mark.parametrize(
+    ("args", "needle"),
+    [
+        (["-o", "robot.obj"], "unknown output type"),
+        (["--color", "r_leg=red", "-o", "x.glb"], "GROUP=#rrggbb"),
+        (["--transparency", "torso=2", "-o", "x.glb"], "GROUP=0…1"),
+        (["--markers", "axes", "-o", "x.glb"], "unknown markers"),
+        (["--parts", "/nonexistent", "-o", "x.glb"], "not a folder"),
+    ],
+)
+def test_convert_errors(cli, tmp_path, args, needle):
+    r = cli("convert", *args, cwd=tmp_path)
+    assert r.code != 0 and needle in r.err and r.out == ""
+    assert len(r.err.strip().splitlines()) == 1 and "Traceback" not in r.err
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_motion_export_is_valid(cli, tmp_path):
+    out = tmp_path / "walk.glb"
+    r = cli(
+        "motion",
+        "export",
+        str(data_file("motions/bio_prm_humanoidtypea_en.mtn")),
+        "--page",
+        "32",
+        "--markers",
+        "frames",
+        "-o",
+        str(out),
+    )
+    assert r.code == 0, r.err
+    d = json.loads(r.out)
+    assert d["animations"][0] == "page 32 F_S_L" and len(d["animations"]) >= 2
+    doc = glb_json(out.read_bytes())
+    assert len(doc["animations"]) == len(d["animations"])
+    assert all(c["target"]["path"] == "rotation" for a in doc["animations"] for c in a["channels"])
+    issues = validate_gltf(out)
+    assert issues["numErrors"] == 0, issues["messages"][:5]
+
+
+def test_examples_wrl_are_current():
+    ex = ROOT / "examples/wrl/premium_humanoid_a_init.wrl"
+    assert ex.exists(), "run python tools/make_examples.py"
+    from bioloidctl import model
+
+    r = model.builtin()
+    from bioloidctl.model.pose import init_pose
+
+    assert ex.read_text() == vrml.dumps(compose(r, tree_of(r), init_pose(r)))
