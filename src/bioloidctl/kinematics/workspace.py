@@ -27,7 +27,7 @@ from .transforms import SinCosWorkspace, sincos_into
 CHUNK = 1 << 18
 SUBSAMPLE = 100_000
 #: without a constraint, orientations are histogrammed from every ORIENT_EVERY-th sample
-ORIENT_EVERY = 8
+ORIENT_EVERY = 16
 PRY_BINS = (np.linspace(-180, 180, 73), np.linspace(-90, 90, 37), np.linspace(-180, 180, 73))
 
 
