@@ -21,21 +21,7 @@ import matplotlib.pyplot as plt  # noqa: E402
 from bioloidctl import model  # noqa: E402
 from bioloidctl.kinematics import tree_of  # noqa: E402
 from bioloidctl.model.pose import init_pose  # noqa: E402
-
-REPORT_FRAMES = [
-    "torso",
-    "pelvis",
-    "r_shoulder",
-    "l_shoulder",
-    "r_hip",
-    "l_hip",
-    "r_hand",
-    "l_hand",
-    "r_ankle",
-    "l_ankle",
-    "r_foot",
-    "l_foot",
-]
+from bioloidctl.scene.compose import REPORT_FRAMES  # noqa: E402
 
 
 def draw(ax, robot, q_deg, title):
@@ -48,7 +34,7 @@ def draw(ax, robot, q_deg, title):
             ax.plot(*zip(a, b), color="0.25", lw=2.5)
         ax.scatter(*poses[i][:3, 3], color="orange" if p.motor_id else "0.4", s=18, zorder=3)
     ends = {"r_hand": "j5", "l_hand": "j6", "r_foot": "j17", "l_foot": "j18"}
-    wp = tree.world_poses(REPORT_FRAMES + list(ends.values()), q)
+    wp = tree.world_poses(list(REPORT_FRAMES) + list(ends.values()), q)
     for f, j in ends.items():
         ax.plot(*zip(wp[j][:3, 3], wp[f][:3, 3]), color="0.25", lw=2.5)
     for f in REPORT_FRAMES:

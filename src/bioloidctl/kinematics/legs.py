@@ -154,32 +154,7 @@ def _kernel(q: Array, out: Array, ws: _Workspace, mirror: bool, ankle: bool) -> 
     O[5] += u
     mul(c9, sa, out=O[6])
     np.negative(O[6], out=O[6])
-    # ankle position p11 = H − Ry(−θ7') Rz(θ9) (0, a1, b1)
-    mul(c13, _L7, out=X0)
-    X0 += _L7
-    mul(s13, _L8, out=u)
-    X0 -= u
-    mul(c13, -_L8, out=Y0)
-    Y0 += _L8
-    mul(s13, _L7, out=u)
-    Y0 -= u
-    mul(c11, X0, out=a1)
-    mul(s11, Y0, out=u)
-    a1 -= u
-    mul(s11, X0, out=b1)
-    mul(c11, Y0, out=u)
-    b1 += u
-    mul(s9, a1, out=v)
-    mul(c7, v, out=O[3])
-    mul(s7, b1, out=u)
-    O[3] += u
-    O[3] -= _L5
-    mul(c9, a1, out=O[7])
-    O[7] += _L6
-    np.negative(O[7], out=O[7])
-    mul(s7, v, out=O[11])
-    mul(c7, b1, out=u)
-    O[11] -= u
+    _ankle(ws.s, ws.c, (_L5, _L6, _L7, _L8), (X0, Y0, a1, b1, u, v), O[3], O[7], O[11])
     if ankle:
         np.take(O, _ANKLE_SRC, axis=0, out=ws.o2)
         ws.o2 *= _ANKLE_SIGN
@@ -286,32 +261,8 @@ def _positions(q, out, a, S, C, sc, t, mirror, foot, L) -> None:
     s7, s9, s11, s13, s15, s17 = S
     c7, c9, c11, c13, c15, c17 = C
     X0, Y0, a1, b1, u, v, px, py, pz, w = t
-    L5, L6, L7, L8, L9 = L["L5"], L["L6"], L["L7"], L["L8"], L["L9"]
-    mul(c13, L7, out=X0)
-    X0 += L7
-    mul(s13, L8, out=u)
-    X0 -= u
-    mul(c13, -L8, out=Y0)
-    Y0 += L8
-    mul(s13, L7, out=u)
-    Y0 -= u
-    mul(c11, X0, out=a1)
-    mul(s11, Y0, out=u)
-    a1 -= u
-    mul(s11, X0, out=b1)
-    mul(c11, Y0, out=u)
-    b1 += u
-    mul(s9, a1, out=v)
-    mul(c7, v, out=px)
-    mul(s7, b1, out=u)
-    px += u
-    px -= L5
-    mul(c9, a1, out=py)
-    py += L6
-    np.negative(py, out=py)
-    mul(s7, v, out=pz)
-    mul(c7, b1, out=u)
-    pz -= u
+    L9 = L["L9"]
+    _ankle(S, C, (L["L5"], L["L6"], L["L7"], L["L8"]), (X0, Y0, a1, b1, u, v), px, py, pz)
     if foot:
         # y column of the foot rotation: (c7 C01 − s7 sα c17, C11, s7 C01 + c7 sα c17),
         # C01 = c9 s17 − s9 cα c17, C11 = s9 s17 + c9 cα c17, α = θ11 − θ13 − θ15
@@ -354,3 +305,38 @@ def _positions(q, out, a, S, C, sc, t, mirror, foot, L) -> None:
     out[:, 0] = px
     out[:, 1] = py
     out[:, 2] = pz
+
+
+def _ankle(S, C, lengths, tmp, px, py, pz) -> None:
+    """Ankle position p11 = H − Ry(−θ7') Rz(θ9) Rx(θ11) (0, X0, Y0) into ``px, py, pz``;
+    ``S``/``C``: sines/cosines of (θ7', θ9, θ11, θ13, …), rows; leaves a1, b1 in ``tmp``."""
+    mul = np.multiply
+    s7, s9, s11, s13 = S[0], S[1], S[2], S[3]
+    c7, c9, c11, c13 = C[0], C[1], C[2], C[3]
+    L5, L6, L7, L8 = lengths
+    X0, Y0, a1, b1, u, v = tmp
+    mul(c13, L7, out=X0)
+    X0 += L7
+    mul(s13, L8, out=u)
+    X0 -= u
+    mul(c13, -L8, out=Y0)
+    Y0 += L8
+    mul(s13, L7, out=u)
+    Y0 -= u
+    mul(c11, X0, out=a1)
+    mul(s11, Y0, out=u)
+    a1 -= u
+    mul(s11, X0, out=b1)
+    mul(c11, Y0, out=u)
+    b1 += u
+    mul(s9, a1, out=v)  # Rz(θ9)(0, a1, b1) = (−v, c9 a1, b1); Ry(−θ7')(x, y, z) = (c7 x − s7 z, y, s7 x + c7 z)
+    mul(c7, v, out=px)
+    mul(s7, b1, out=u)
+    px += u
+    px -= L5
+    mul(c9, a1, out=py)
+    py += L6
+    np.negative(py, out=py)
+    mul(s7, v, out=pz)
+    mul(c7, b1, out=u)
+    pz -= u
