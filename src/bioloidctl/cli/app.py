@@ -16,7 +16,7 @@ from .workspace import workspace_command
 
 app = typer.Typer(
     name="bioloidctl",
-    help="Kinematics, models and servos of the ROBOTIS Bioloid Premium humanoid (type A).",
+    help="Models, kinematics, workspaces, 3-D conversion, motions and servos of the ROBOTIS Bioloid Premium humanoid (type A).",
     add_completion=False,
     no_args_is_help=True,
     pretty_exceptions_enable=False,
@@ -34,7 +34,7 @@ def _version(value: bool) -> None:
 def _root(
     version: bool = typer.Option(False, "--version", callback=_version, is_eager=True, help="Print the version."),
 ) -> None:
-    """Kinematics, models and servos of the ROBOTIS Bioloid Premium humanoid (type A)."""
+    """Models, kinematics, workspaces, 3-D conversion, motions and servos of the Bioloid Premium type A."""
 
 
 app.command("info")(info_command)

@@ -29,7 +29,7 @@ from .common import (
 )
 
 motion_app = typer.Typer(
-    help="RoboPlus .mtn motion files (and .lst play lists): info, validate, fk, play.",
+    help="RoboPlus .mtn motion files (and .lst play lists): info, validate, fk, play, export.",
     no_args_is_help=True,
     context_settings={"help_option_names": ["-h", "--help"]},
 )
