@@ -16,7 +16,7 @@ from .workspace import workspace_command
 
 app = typer.Typer(
     name="bioloidctl",
-    help="Models, kinematics, workspaces, 3-D conversion, motions and servos of the ROBOTIS Bioloid Premium humanoid (type A).",
+    help="Models, kinematics, workspaces, 3-D conversion, motions and servos of the Bioloid Premium type A.",
     add_completion=False,
     no_args_is_help=True,
     pretty_exceptions_enable=False,
