@@ -11,11 +11,16 @@ $(BIN)/bioloidctl: pyproject.toml
 	$(BIN)/pip install -q -e '.[test]'
 	@touch $@
 
-## demo: set up, then show the pose of every named frame of the built-in robot at its init pose
+## demo: set up, then show the pose of every named frame of the built-in robot at its init pose,
+## and write the posed robot as GLB and PNG into demo/
 demo: $(BIN)/bioloidctl
 	$(BIN)/bioloidctl info
 	$(BIN)/bioloidctl fk --pose init
 	$(BIN)/bioloidctl fk --pose init --frames r_foot,l_foot --format json
+	mkdir -p demo
+	$(BIN)/bioloidctl convert -o demo/robot.glb
+	$(BIN)/bioloidctl convert -o demo/robot.png
+	@echo "wrote demo/robot.glb (open it in any glTF viewer) and demo/robot.png"
 
 ## test: set up, lint, run the test suite
 test: $(BIN)/bioloidctl

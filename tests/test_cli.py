@@ -220,3 +220,9 @@ def test_python_dash_m_and_entry_point_agree(cli):
         pytest.skip("the bioloidctl entry point is not installed in this environment")
     a = subprocess.run([exe, "fk", "--format", "json"], capture_output=True, text=True, timeout=60).stdout
     assert a == cli("fk", "--format", "json").out
+
+
+def test_unwritable_output_is_one_line(cli, tmp_path):
+    r = cli("convert", "-o", str(tmp_path / "no" / "such" / "dir" / "x.glb"))
+    assert r.code == 1 and r.out == "" and "No such file or directory" in r.err
+    assert len(r.err.strip().splitlines()) == 1 and "Traceback" not in r.err

@@ -59,6 +59,10 @@ def handle_errors(fn: F) -> F:
             raise typer.Exit(130) from None
         except (typer.Exit, typer.Abort, SystemExit):
             raise
+        except OSError as exc:  # a file that cannot be written or read (after the domain checks)
+            where = exc.filename or ""
+            err_console.print(f"error: {where}{': ' if where else ''}{exc.strerror or exc}", markup=False)
+            raise typer.Exit(1) from None
         except Exception as exc:  # a bug, not bad input: still one line, unless debugging
             if os.environ.get("BIOLOIDCTL_DEBUG"):
                 raise
