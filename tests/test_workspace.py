@@ -190,3 +190,53 @@ def test_interrupted_report_leaves_nothing(tmp_path, monkeypatch):
             np.concatenate(acc.points),
         )
     assert list(tmp_path.iterdir()) == []
+
+
+def test_flat_foot_workspace_by_ik(robot):
+    lim = np.radians(robot.limits_deg()[[6, 8, 10, 12, 14, 16]])
+    flat = W.sweep(W.flat_foot_spec("r_leg", "foot", lim, 3.0), 600_000, voxel_mm=10.0, seed=2)
+    free = W.sweep(W.limb_spec("r_leg", "foot", lim), 2_000_000, voxel_mm=10.0, seed=2)
+    assert flat.kept > 1000
+    assert np.abs(flat.pry_max[:2]).max() <= 3.0 + 1e-9  # pitch and roll within the tolerance
+    inside = np.count_nonzero(flat.occupied & free.occupied) / flat.voxel_count()
+    assert inside > 0.95  # a flat foot is a special case of any foot
+    assert flat.voxel_count() < free.voxel_count()
+    rej = W.sweep(
+        W.limb_spec("r_leg", "foot", lim),
+        600_000,
+        voxel_mm=10.0,
+        seed=2,
+        constraint=W.Constraint.parse("sole-flat:3deg"),
+    )
+    assert rej.kept < flat.kept / 5  # rejection sampling wastes far more samples
+
+
+def test_cli_flat_foot_method(cli, tmp_path):
+    r = cli(
+        "workspace",
+        "--chain",
+        "l_leg",
+        "--samples",
+        "300000",
+        "--constraint",
+        "sole-flat:2deg",
+        "-o",
+        str(tmp_path / "f"),
+    )
+    assert r.code == 0, r.err
+    d = json.loads(r.out)
+    assert d["constraint_method"] == "ik" and d["accepted_samples"] > 0
+    r = cli(
+        "workspace",
+        "--chain",
+        "r_arm",
+        "--samples",
+        "1000",
+        "--constraint",
+        "sole-flat:2deg",
+        "--constraint-method",
+        "ik",
+        "-o",
+        str(tmp_path / "g"),
+    )
+    assert r.code == 2 and "needs a built-in leg" in r.err

@@ -108,6 +108,11 @@ def workspace_command(
     seed: int = typer.Option(0, "--seed", help="Random seed (same seed, same numbers, on any engine)."),
     voxel: float = typer.Option(5.0, "--voxel", help="Voxel edge (mm)."),
     constraint: Optional[str] = typer.Option(None, "--constraint", help='Keep samples meeting it: "sole-flat:2deg".'),
+    method: str = typer.Option(
+        "auto",
+        "--constraint-method",
+        help="sole-flat: ik (task-space samples checked by the closed-form IK; built-in legs), reject, or auto.",
+    ),
     sweep_param: Optional[str] = typer.Option(
         None, "--sweep", help="Also sweep a parameter: L0…L9 or idN.min/idN.max = START:STOP:COUNT."
     ),
@@ -145,6 +150,17 @@ def workspace_command(
     cons = W.Constraint.parse(constraint)
     limits_deg = robot.limits_deg()
     spec, frame_name, rel = _spec(robot, chain, frame, relative_to, None, limits_deg, same)
+    if method not in ("auto", "ik", "reject"):
+        raise UsageError(f"unknown method {method!r}; use auto, ik or reject", where="--constraint-method")
+    use_ik = cons is not None and method != "reject" and chain in ("r_leg", "l_leg") and same and rel == "pelvis"
+    if method == "ik" and cons is not None and not use_ik:
+        raise UsageError("--constraint-method ik needs a built-in leg (r_leg, l_leg) in the pelvis frame")
+    if use_ik:
+        fr = {"r_foot": "foot", "l_foot": "foot", "r_ankle": "ankle", "l_ankle": "ankle"}[frame_name]
+        spec = W.flat_foot_spec(chain, fr, spec.limits_rad, cons.tol_deg)
+        if sweep_param:
+            raise UsageError("--sweep with --constraint-method ik is not supported; use --constraint-method reject")
+        cons = None  # built into the sampling
 
     def run(spec_: W.Spec, label: str) -> tuple[W.Accumulator, float]:
         from rich.progress import BarColumn, Progress, TextColumn, TimeRemainingColumn
@@ -175,6 +191,7 @@ def workspace_command(
         report = _report(
             acc, chain, frame_name, rel, sampler, seed, voxel, constraint, engine, elapsed, spec, limits_deg, robot
         )
+        report["constraint_method"] = ("ik" if use_ik else "reject") if constraint else None
         sweep_rows = None
         if sweep_param:
             name, values = _parse_sweep(sweep_param)

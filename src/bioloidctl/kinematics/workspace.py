@@ -67,6 +67,8 @@ class Spec:
     center_mm: np.ndarray
     bound_mm: float
     origin_mm: np.ndarray = field(default_factory=lambda: np.zeros(3))
+    #: task-space specs: which samples are reachable (``(m, k)`` → ``(m,)`` bool)
+    keep: Callable[[np.ndarray], np.ndarray] | None = None
 
 
 def limb_spec(limb: str, frame: str, limits_rad: np.ndarray, lengths: dict[str, float] | None = None) -> Spec:
@@ -100,6 +102,41 @@ def limb_spec(limb: str, frame: str, limits_rad: np.ndarray, lengths: dict[str, 
             reach + 1.0,
         )
     raise UsageError(f"unknown limb {limb!r}")
+
+
+def flat_foot_spec(limb: str, frame: str, joint_limits_rad: np.ndarray, tol_deg: float) -> Spec:
+    """Task-space sampling of where a foot can be with its sole within ``tol_deg`` of the pelvis
+    axes (any yaw): positions uniform in the leg's reach box, pitch and roll uniform in ±tol, yaw
+    uniform; a sample counts when the closed-form IK finds a branch within the joint limits.
+
+    The "joints" of this spec are (x, y, z mm, pitch, roll, yaw rad)."""
+    from .rpy import pry_to_matrix
+    from .solve import leg_solve
+
+    base = limb_spec(limb, frame, joint_limits_rad)
+    side = limb[0]
+    c, r = base.center_mm, base.bound_mm
+    t = np.radians(tol_deg)
+    box = np.array(
+        [[c[0] - r, c[0] + r], [c[1] - r, c[1] + r], [c[2] - r, c[2] + r], [-t, t], [-t, t], [-np.pi, np.pi]]
+    )
+    lim_deg = np.degrees(joint_limits_rad)
+    seed = lim_deg.mean(axis=1)
+
+    def poses(q: np.ndarray) -> np.ndarray:
+        T = np.zeros((len(q), 4, 4))
+        T[:, :3, :3] = pry_to_matrix(q[:, 3:])
+        T[:, :3, 3] = q[:, :3]
+        T[:, 3, 3] = 1.0
+        return T
+
+    def keep(q: np.ndarray) -> np.ndarray:
+        _, found, _ = leg_solve(poses(q), side, frame, lim_deg, seed)
+        return found
+
+    return Spec(
+        base.ids, box, lambda q: np.ascontiguousarray(q[:, :3]), lambda q: pry_to_matrix(q[:, 3:]), c, r, keep=keep
+    )
 
 
 def arm_positions(q: np.ndarray, side: str, L: dict[str, float]) -> np.ndarray:
@@ -239,7 +276,11 @@ def chunk_stats(
     q = joints_chunk(spec.limits_rad, start, stop, sampler, seed, grids)
     p = spec.fk_pos(q)
     keep = np.ones(len(q), bool)
-    if constraint is not None:
+    if spec.keep is not None:
+        keep = spec.keep(q)
+        p = p[keep]
+        R = spec.fk_rot(q[keep][::ORIENT_EVERY])
+    elif constraint is not None:
         R = spec.fk_rot(q)
         cosang = R[:, 1, 1]  # y axis of the frame · y axis of the reference
         keep = cosang >= np.cos(np.radians(constraint.tol_deg))
