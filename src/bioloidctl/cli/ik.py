@@ -97,8 +97,10 @@ def _seed(robot: Any, text: str | None) -> np.ndarray:
     if text in posemod.NAMED_POSES:
         return posemod.named_pose(robot, text)
     base = posemod.init_pose(robot)
-    for mid, v in parse_id_values(text, "--seed").items():
-        base[posemod.from_angles(robot, {mid: 1.0}, "--seed").astype(bool)] = v
+    given = parse_id_values(text, "--seed")
+    posemod.from_angles(robot, given, "--seed")  # checks the ids
+    for mid, v in given.items():
+        base[robot.motor_ids.index(mid)] = v
     return base
 
 

@@ -62,7 +62,7 @@ def _spec(
     lim = np.radians(limits_deg[cols])
     q_rest = np.radians(posemod.init_pose(robot))
     # a radius that bounds every reachable point: the lengths of the parts on the path
-    path = set(solver._path(tree.frame(b).part)) ^ set(solver._path(tree.frame(rel).part))
+    path = set(solver.path_to_root(tree.frame(b).part)) ^ set(solver.path_to_root(tree.frame(rel).part))
     bound = sum(float(np.linalg.norm(tree.parts[i].T[:3, 3])) for i in path)
     bound += float(np.linalg.norm(tree.frame(b).offset[:3, 3])) + float(np.linalg.norm(tree.frame(rel).offset[:3, 3]))
 

@@ -66,7 +66,7 @@ class NumericIK:
         self.frame = frame
         self.relative_to = relative_to
         fi, ri = tree.frame(frame), tree.frame(relative_to)
-        up_f, up_r = self._path(fi.part), self._path(ri.part)
+        up_f, up_r = self.path_to_root(fi.part), self.path_to_root(ri.part)
         tip_side = [i for i in up_f if i not in up_r]
         ref_side = [i for i in up_r if i not in up_f]
         self.sides: list[tuple[int, float]] = []  # (part index, +1 tip side / −1 reference side)
@@ -82,7 +82,7 @@ class NumericIK:
         self.joint_index = np.array([tree.parts[i].joint for i, _ in self.sides])
         self.joints = tuple(tree.motor_ids[j] for j in self.joint_index)
 
-    def _path(self, part: int) -> list[int]:
+    def path_to_root(self, part: int) -> list[int]:
         out = []
         while part >= 0:
             out.append(part)

@@ -10,7 +10,6 @@ from xml.sax.saxutils import quoteattr
 import numpy as np
 
 from ..fileio import write_atomic
-from ..kinematics.transforms import invert
 from ..kinematics.tree import TreeKinematics
 from ..model.robot import Robot
 from .parts import Mesh, find_part, load_file, merge, stand_in
@@ -172,4 +171,4 @@ def write(robot: Robot, tree: TreeKinematics, path: str | os.PathLike[str], **kw
     return [str(p)] + [str(p.parent / r) for r in files]
 
 
-__all__ = ["write", "dumps", "COMMUNITY", "invert"]
+__all__ = ["write", "dumps", "COMMUNITY"]
