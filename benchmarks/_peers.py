@@ -27,7 +27,13 @@ FOOT = "r_foot_link"
 
 
 def _pin_leg():
-    import pinocchio as pin
+    """(pinocchio, model, data, foot frame id), or a dict saying why Pinocchio cannot run."""
+    if not URDF.exists():
+        return {"pinocchio": "no ../shared/data/urdf"}
+    try:
+        import pinocchio as pin
+    except ImportError:
+        return {"pinocchio": "not installed (pip install pin)"}
 
     full = pin.buildModelFromUrdf(str(URDF))
     lock = [full.getJointId(n) for n in full.names[1:] if n not in LEG_JOINTS]
@@ -36,12 +42,10 @@ def _pin_leg():
 
 
 def pinocchio_fk(reps: int = 20000) -> dict:
-    if not URDF.exists():
-        return {"pinocchio": "no ../shared/data/urdf"}
-    try:
-        pin, model, data, fid = _pin_leg()
-    except ImportError:
-        return {"pinocchio": "not installed (pip install pin)"}
+    leg = _pin_leg()
+    if isinstance(leg, dict):
+        return leg
+    pin, model, data, fid = leg
     rng = np.random.default_rng(0)
     qs = rng.uniform(model.lowerPositionLimit, model.upperPositionLimit, (reps, model.nq))
     t = time.perf_counter()
@@ -54,12 +58,10 @@ def pinocchio_fk(reps: int = 20000) -> dict:
 
 def pinocchio_ik(n: int = 200) -> dict:
     """Pinocchio's damped-least-squares example loop (it ignores joint limits), from neutral."""
-    if not URDF.exists():
-        return {"pinocchio": "no ../shared/data/urdf"}
-    try:
-        pin, model, data, fid = _pin_leg()
-    except ImportError:
-        return {"pinocchio": "not installed (pip install pin)"}
+    leg = _pin_leg()
+    if isinstance(leg, dict):
+        return leg
+    pin, model, data, fid = leg
     rng = np.random.default_rng(1)
     targets = []
     for q in rng.uniform(model.lowerPositionLimit, model.upperPositionLimit, (n, model.nq)):

@@ -98,22 +98,10 @@ def _kernel(q: Array, out: Array, ws: _Workspace, mirror: bool, ankle: bool) -> 
         np.negative(a, out=a)
     a[0] += np.pi / 4.0  # θ7' = θ7 + 45°
     sincos_into(a, ws.s, ws.c, ws.sc)
-    s7, s9, s11, s13, s15, s17 = ws.s
-    c7, c9, c11, c13, c15, c17 = ws.c
+    s7, s9, s17 = ws.s[0], ws.s[1], ws.s[5]  # θ11, θ13, θ15 enter through α and the ankle routine
+    c7, c9, c17 = ws.c[0], ws.c[1], ws.c[5]
     sd, cd, sa, ca, u, v, X0, Y0, a1, b1, w1, w2 = ws.t
-    # α = θ11 − θ13 − θ15 by angle differences
-    mul(s11, c13, out=sd)
-    mul(c11, s13, out=u)
-    sd -= u
-    mul(c11, c13, out=cd)
-    mul(s11, s13, out=u)
-    cd += u
-    mul(sd, c15, out=sa)
-    mul(cd, s15, out=u)
-    sa -= u
-    mul(cd, c15, out=ca)
-    mul(sd, s15, out=u)
-    ca += u
+    _alpha(ws.s, ws.c, sd, cd, sa, ca, u)
     # Rz(θ9) Rx(α) Rz(−θ17) = rows C0 = (c9c17 + s9cα s17, c9s17 − s9cα c17, s9 sα),
     # C1 = (s9c17 − c9cα s17, s9s17 + c9cα c17, −c9 sα), C2 = (−sα s17, sα c17, cα)
     mul(s9, ca, out=v)
@@ -258,28 +246,16 @@ def _positions(q, out, a, S, C, sc, t, mirror, foot, L) -> None:
         np.negative(a, out=a)
     a[0] += np.pi / 4.0
     sincos_into(a, S, C, sc)
-    s7, s9, s11, s13, s15, s17 = S
-    c7, c9, c11, c13, c15, c17 = C
+    s7, s9, s17 = S[0], S[1], S[5]
+    c7, c9, c17 = C[0], C[1], C[5]
     X0, Y0, a1, b1, u, v, px, py, pz, w = t
     L9 = L["L9"]
     _ankle(S, C, (L["L5"], L["L6"], L["L7"], L["L8"]), (X0, Y0, a1, b1, u, v), px, py, pz)
     if foot:
         # y column of the foot rotation: (c7 C01 − s7 sα c17, C11, s7 C01 + c7 sα c17),
         # C01 = c9 s17 − s9 cα c17, C11 = s9 s17 + c9 cα c17, α = θ11 − θ13 − θ15
-        sd, cd = X0, Y0  # reuse
-        mul(s11, c13, out=sd)
-        mul(c11, s13, out=u)
-        sd -= u
-        mul(c11, c13, out=cd)
-        mul(s11, s13, out=u)
-        cd += u
-        sa, ca = a1, b1
-        mul(sd, c15, out=sa)
-        mul(cd, s15, out=u)
-        sa -= u
-        mul(cd, c15, out=ca)
-        mul(sd, s15, out=u)
-        ca += u
+        sa, ca = a1, b1  # the ankle's temporaries are free again
+        _alpha(S, C, X0, Y0, sa, ca, u)
         ca *= c17  # cα c17
         sa *= c17  # sα c17 (= C21)
         mul(c9, s17, out=v)
@@ -340,3 +316,23 @@ def _ankle(S, C, lengths, tmp, px, py, pz) -> None:
     mul(s7, v, out=pz)
     mul(c7, b1, out=u)
     pz -= u
+
+
+def _alpha(S, C, sd, cd, sa, ca, u) -> None:
+    """sin and cos of α = θ11 − θ13 − θ15 into ``sa``, ``ca`` by angle differences (rows 2–4 of
+    ``S``/``C``); ``sd``, ``cd``, ``u`` are scratch."""
+    mul = np.multiply
+    s11, s13, s15 = S[2], S[3], S[4]
+    c11, c13, c15 = C[2], C[3], C[4]
+    mul(s11, c13, out=sd)
+    mul(c11, s13, out=u)
+    sd -= u
+    mul(c11, c13, out=cd)
+    mul(s11, s13, out=u)
+    cd += u
+    mul(sd, c15, out=sa)
+    mul(cd, s15, out=u)
+    sa -= u
+    mul(cd, c15, out=ca)
+    mul(sd, s15, out=u)
+    ca += u
