@@ -226,3 +226,13 @@ def test_unwritable_output_is_one_line(cli, tmp_path):
     r = cli("convert", "-o", str(tmp_path / "no" / "such" / "dir" / "x.glb"))
     assert r.code == 1 and r.out == "" and "No such file or directory" in r.err
     assert len(r.err.strip().splitlines()) == 1 and "Traceback" not in r.err
+
+
+def test_rpy_stdin_forms(cli):
+    r = cli("rpy", "--angles", "-", "--format", "jsonl", input="10 20 30\n0 0 0\n")
+    assert r.code == 0 and len(r.out.splitlines()) == 2
+    m = json.loads(r.out.splitlines()[0])["matrix"]
+    r = cli("rpy", "--matrix", "-", "--format", "jsonl", input=" ".join(str(v) for row in m for v in row) + "\n")
+    assert r.code == 0 and np.allclose(json.loads(r.out)["pry_deg"], [10, 20, 30])
+    r = cli("rpy", "--matrix", "-", input="1 2 3\n")
+    assert r.code == 2 and "stdin:1: expected 9 or 16 numbers, got 3" in r.err

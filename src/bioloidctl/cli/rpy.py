@@ -54,8 +54,10 @@ def _record_values(line: str, where: str) -> list[float]:
 
 @handle_errors
 def rpy_command(
-    matrix: Optional[str] = typer.Option(None, "--matrix", help="A rotation, 9 (3×3) or 16 (4×4) numbers, row-major."),
-    angles: Optional[str] = typer.Option(None, "--angles", help='Pitch, roll, yaw in degrees, "p r y".'),
+    matrix: Optional[str] = typer.Option(
+        None, "--matrix", help="A rotation, 9 (3×3) or 16 (4×4) numbers, row-major; - = one a line on stdin."
+    ),
+    angles: Optional[str] = typer.Option(None, "--angles", help='Pitch, roll, yaw in degrees, "p r y"; - = stdin.'),
     input: Optional[str] = typer.Option(
         None, "--input", "-i", help="Batch: one item a line (3, 9 or 16 numbers, or JSON); - = stdin."
     ),
@@ -76,6 +78,11 @@ def rpy_command(
     given = [v for v in (matrix, angles, input) if v is not None]
     if len(given) != 1:
         raise UsageError("give exactly one of --matrix, --angles, --input")
+    counts: tuple[int, ...] = (3, 9, 16)
+    if matrix == "-" or angles == "-":  # `--matrix -` / `--angles -`: a batch on stdin
+        counts = (9, 16) if matrix == "-" else (3,)
+        matrix = angles = None
+        input = "-"
     items: list[dict[str, Any]] = []
     if matrix is not None:
         items.append(_convert(parse_numbers(matrix, "--matrix", (9, 16)), "--matrix"))
@@ -86,7 +93,10 @@ def rpy_command(
         base = "stdin" if input == "-" else input
         for lineno, line in read_lines(input):
             where = f"{base}:{lineno}"
-            items.append(_convert(_record_values(line, where), where))
+            vals = _record_values(line, where)
+            if len(vals) not in counts:
+                raise UsageError(f"expected {' or '.join(map(str, counts))} numbers, got {len(vals)}", where=where)
+            items.append(_convert(vals, where))
     batch = input is not None
     if fmt is Format.json:
         emit_json(items if batch else items[0])
