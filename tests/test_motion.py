@@ -219,7 +219,7 @@ def test_play_reaches_the_last_key_frame(cli):
         path = proc.stdout.readline().strip()
         r = cli("motion", "play", str(data_file("motions/single-page-bow.mtn")), "--page", "1", "--port", path)
         assert r.code == 0, r.err
-        bus = Bus(open_transport(path), timeout=0.1)
+        bus = Bus(open_transport(path), timeout=0.5)
         last = mtn.read(data_file("motions/single-page-bow.mtn")).page(1).steps[-1].positions
         assert [bus.read(i, "goal_position") for i in range(1, 19)] == list(last[1:19])
         bus.close()

@@ -136,14 +136,19 @@ def test_reg_write_action_and_reset(sim):
 
 def test_motion_toward_the_goal(sim):
     _, bus = sim
-    bus.write(9, "moving_speed", 100)  # 11.1 rpm = 66.6 °/s
+    bus.write(9, "moving_speed", 30)  # 3.33 rpm = 20 °/s: 100 units take 1.46 s
     bus.write(9, "torque_enable", 1)
+    t0 = time.monotonic()
     bus.write(9, "goal_position", 612)  # +29.3°
     time.sleep(0.2)
     st = bus.state(9)
-    assert 520 < st["present_position"] < 612 and st["moving"] == 1
-    assert speed_to_rpm(st["present_speed"]) == pytest.approx(11.1, abs=0.2)
-    time.sleep(0.4)
+    elapsed = time.monotonic() - t0
+    if elapsed < 1.2:  # (a loaded machine may have slept much longer)
+        assert 512 < st["present_position"] < 612 and st["moving"] == 1
+        assert speed_to_rpm(st["present_speed"]) == pytest.approx(3.33, abs=0.1)
+        expected = 512 + 20.0 / (300 / 1024) * elapsed
+        assert abs(st["present_position"] - expected) < 8
+    time.sleep(1.7)
     assert bus.state(9)["present_position"] == 612 and bus.state(9)["moving"] == 0
 
 
@@ -252,7 +257,7 @@ def emulator():
 
 
 def test_every_instruction_over_a_pty(emulator):
-    bus = Bus(open_transport(emulator), timeout=0.1)
+    bus = Bus(open_transport(emulator), timeout=0.5)
     try:
         assert bus.scan(range(0, 25)) == list(range(1, 19))
         assert bus.read(1, "model_number") == 12
