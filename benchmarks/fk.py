@@ -28,18 +28,10 @@ sys.path.insert(0, str(ROOT / "benchmarks"))
 import numpy as np  # noqa: E402
 
 import _peers  # noqa: E402
+from _bench import best  # noqa: E402
 from bioloidctl import model  # noqa: E402
 from bioloidctl.kinematics import fk  # noqa: E402
 from bioloidctl.kinematics.legs import LEG_IDS, leg_pose  # noqa: E402
-
-
-def best(fn, repeat):
-    times = []
-    for _ in range(repeat):
-        t = time.perf_counter()
-        fn()
-        times.append(time.perf_counter() - t)
-    return min(times)
 
 
 def main() -> None:

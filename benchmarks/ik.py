@@ -28,6 +28,7 @@ sys.path.insert(0, str(ROOT / "benchmarks"))
 import numpy as np  # noqa: E402
 
 import _peers  # noqa: E402
+from _bench import best  # noqa: E402
 from bioloidctl import model  # noqa: E402
 from bioloidctl.kinematics import tree_of  # noqa: E402
 from bioloidctl.kinematics.ik import leg_ik  # noqa: E402
@@ -35,15 +36,6 @@ from bioloidctl.kinematics.legs import LEG_IDS, leg_pose  # noqa: E402
 from bioloidctl.kinematics.numeric_ik import NumericIK  # noqa: E402
 from bioloidctl.kinematics.solve import leg_solve  # noqa: E402
 from bioloidctl.model.pose import init_pose  # noqa: E402
-
-
-def best(fn, repeat=5):
-    out = []
-    for _ in range(repeat):
-        t = time.perf_counter()
-        fn()
-        out.append(time.perf_counter() - t)
-    return min(out)
 
 
 def main() -> None:

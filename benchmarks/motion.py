@@ -16,7 +16,9 @@ from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT / "src"))
+sys.path.insert(0, str(ROOT / "benchmarks"))
 
+from _bench import best  # noqa: E402
 from bioloidctl import model  # noqa: E402
 from bioloidctl.ax12 import deg_from_position  # noqa: E402
 from bioloidctl.kinematics import fk  # noqa: E402
@@ -25,23 +27,14 @@ from bioloidctl.motion import mtn, playback  # noqa: E402
 OFFICIAL = ROOT.parent / "shared/data/motions/bio_prm_humanoidtypea_en.mtn"
 
 
-def best(fn, n=20):
-    out = []
-    for _ in range(n):
-        t = time.perf_counter()
-        fn()
-        out.append(time.perf_counter() - t)
-    return min(out)
-
-
 def main() -> None:
     if not OFFICIAL.exists():
         print(json.dumps({"error": f"needs {OFFICIAL}"}))
         return
     data = OFFICIAL.read_bytes()
     m = mtn.loads(data)
-    t_parse = best(lambda: mtn.loads(data, str(OFFICIAL)))
-    t_write = best(lambda: mtn.dumps(m))
+    t_parse = best(lambda: mtn.loads(data, str(OFFICIAL)), 20)
+    t_write = best(lambda: mtn.dumps(m), 20)
     robot = model.builtin()
     pages, _ = playback.sequence(m, 32)
     segs = playback.schedule(pages)

@@ -21,7 +21,9 @@ from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT / "src"))
+sys.path.insert(0, str(ROOT / "benchmarks"))
 
+from _bench import per_second  # noqa: E402
 from bioloidctl.servo import protocol as P  # noqa: E402
 from bioloidctl.servo.bus import Bus  # noqa: E402
 from bioloidctl.servo.pose import checked_goals, send_pose  # noqa: E402
@@ -60,13 +62,7 @@ def main() -> None:
     send_pose(bus, goals)
     pose_bytes = sim.written - before
 
-    t = time.perf_counter()
-    sweeps = 0
-    while time.perf_counter() - t < 1.0:
-        for i in range(1, 19):
-            bus.state(i)
-        sweeps += 1
-    sim_rate = sweeps / (time.perf_counter() - t)
+    sim_rate = per_second(lambda: [bus.state(i) for i in range(1, 19)])
 
     canned = Bus(Canned(P.status(1, 0, [0x00, 0x02])))
     n = 50_000
@@ -93,13 +89,7 @@ def main() -> None:
     try:
         path = proc.stdout.readline().strip()
         pbus = Bus(open_transport(path), timeout=0.1)
-        t = time.perf_counter()
-        sweeps = 0
-        while time.perf_counter() - t < 1.0:
-            for i in range(1, 19):
-                pbus.state(i)
-            sweeps += 1
-        out["full_state_reads_per_s_pty"] = sweeps / (time.perf_counter() - t)
+        out["full_state_reads_per_s_pty"] = per_second(lambda: [pbus.state(i) for i in range(1, 19)])
         pbus.close()
     except Exception as exc:  # a machine without pseudo-terminals still gets the other numbers
         out["full_state_reads_per_s_pty"] = f"not measured: {exc}"

@@ -91,7 +91,7 @@ def _load_xml(data: bytes, source: str | None) -> etree._Element:
     try:
         root = etree.fromstring(text.encode("utf-8"), parser)
     except etree.XMLSyntaxError as exc:
-        line = exc.lineno or exc.position[0] if exc.position else exc.lineno
+        line = exc.lineno
         msg = str(exc.msg if hasattr(exc, "msg") else exc).split(", line")[0]
         raise RbtParseError(f"not well-formed XML: {msg}", where=f"{where}:{line}") from None
     if root.tag != "RobotInfo":

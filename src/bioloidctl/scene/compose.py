@@ -8,7 +8,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ..errors import UsageError
-from ..kinematics.transforms import invert, rot_axis, translation
+from ..kinematics.transforms import invert, rot_axis
 from ..kinematics.tree import TreeKinematics
 from ..model.robot import Robot
 from .parts import Mesh, PartError, cylinder, find_part, load_file, merge, stand_in
@@ -216,4 +216,4 @@ def merged_world_mesh(scene: Scene, groups: set[str] | None = None) -> tuple[Mes
     return (merge(*meshes) if meshes else Mesh(np.zeros((0, 3)), np.zeros((0, 3), int))), cols
 
 
-__all__ = ["Node", "Scene", "compose", "parse_color", "parse_transparency", "translation", "merged_world_mesh"]
+__all__ = ["Node", "Scene", "compose", "parse_color", "parse_transparency", "merged_world_mesh"]

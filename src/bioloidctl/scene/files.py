@@ -28,14 +28,12 @@ def voxel_glb(path: str | os.PathLike[str], occupied: np.ndarray, origin: np.nda
     if not occupied.any():
         write_atomic(path, empty_glb())
         return 0
-    else:
-        grid = VoxelGrid(occupied)
-        hollow = grid.copy().hollow()
-        n = int(hollow.filled_count)
-        mesh = hollow.as_boxes()
-        mesh.apply_scale(voxel_mm)
-        mesh.apply_translation(np.asarray(origin) + 0.5 * voxel_mm)
-        mesh.apply_scale(0.001)
+    hollow = VoxelGrid(occupied).hollow()
+    n = int(hollow.filled_count)
+    mesh = hollow.as_boxes()
+    mesh.apply_scale(voxel_mm)
+    mesh.apply_translation(np.asarray(origin) + 0.5 * voxel_mm)
+    mesh.apply_scale(0.001)
     write_atomic(path, trimesh.Scene(mesh).export(file_type="glb"))
     return n
 
