@@ -127,11 +127,9 @@ class IKPlan:
             )
         else:
             self.solver = "numeric"
-        self.numeric = NumericIK(tree, frame, self.base)
-        if self.limb is not None:
-            self.ids = cf.LIMB_IDS[self.limb]
-        else:
-            self.ids = self.numeric.joints
+        # the numeric solver is compiled only when it serves (the closed forms need none)
+        self.numeric = NumericIK(tree, frame, self.base) if self.solver == "numeric" else None
+        self.ids = cf.LIMB_IDS[self.limb] if self.limb is not None else self.numeric.joints
         self.arm = self.limb is not None and self.limb.endswith("arm")
 
     # -- frames ----------------------------------------------------------------------------------
@@ -232,6 +230,7 @@ class IKPlan:
 
     def _numeric(self, T: Array, has_rot: Array, q_seed_all: Array, lim: Array) -> list[Outcome]:
         limits = np.radians(self.robot.limits_deg())
+        assert self.numeric is not None
         res = self.numeric.solve(T, np.radians(q_seed_all), limits, has_rot=has_rot)
         out = []
         for i in range(T.shape[0]):
