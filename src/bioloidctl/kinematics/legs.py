@@ -34,23 +34,21 @@ _L5, _L6, _L7, _L8, _L9 = (LENGTHS[k] for k in ("L5", "L6", "L7", "L8", "L9"))
 CHUNK = 8192
 #: Batches up to this size take the scalar path (lower latency than the chunked kernel).
 SMALL = 16
-# M T M negates these entries of the row-major 4x4 (rows 0..2 flattened): (0,1) (0,2) (0,3) (1,0) (2,0)
-_MIRROR_ROWS = (1, 2, 3, 4, 8)
-# ankle frame 11 from foot frame 12: columns (x11, y11, z11) = (−y12, −x12, −z12)
-_ANKLE_SRC = np.array([1, 0, 2, 3, 5, 4, 6, 7, 9, 8, 10, 11])
-_ANKLE_SIGN = np.array([-1, -1, -1, 1, -1, -1, -1, 1, -1, -1, -1, 1], dtype=np.float64)[:, None]
 
 
 class _Workspace:
+    """Buffers of one chunk of ``m`` poses (allocated once per call, reused chunk after chunk)."""
+
     def __init__(self, m: int) -> None:
         self.m = m
-        self.a = np.empty((6, m))
-        self.s = np.empty((6, m))
-        self.c = np.empty((6, m))
-        self.sc = SinCosWorkspace((6, m))
-        self.t = np.empty((12, m))
-        self.o = np.empty((12, m))
-        self.o2 = np.empty((12, m))
+        self.h = np.empty((6, m))  # half angles, then their tangents
+        self.u = np.empty((6, m))  # 2/(1 + t²) = 1 + cos θ
+        self.e = np.empty((6, m), dtype=np.complex128)  # rows θ9, θ11, −θ13, α of e^{iθ} (0 and 5 spare)
+        self.k = np.zeros((2, m), dtype=np.complex128)  # cos θ7' + 0i, sin θ7' + 0i
+        self.z = np.empty((3, m), dtype=np.complex128)  # scratch
+        self.p = np.empty((8, m), dtype=np.complex128)  # the pose, row-major, as 8 complex pairs
+        self.p[6] = 0.0
+        self.p[7] = 1j
 
 
 def leg_pose(q_rad: ArrayLike, side: str = "r", frame: str = "foot", out: Array | None = None) -> Array:
@@ -79,8 +77,6 @@ def leg_pose(q_rad: ArrayLike, side: str = "r", frame: str = "foot", out: Array 
         for i in range(n):
             res[i] = _scalar(flat[i], side == "l", frame == "ankle")
         return res.reshape(batch + (4, 4))
-    res[:, 3, :3] = 0.0
-    res[:, 3, 3] = 1.0
     ws = _Workspace(min(CHUNK, max(n, 1)))
     for start in range(0, n, ws.m):
         stop = min(start + ws.m, n)
@@ -90,77 +86,86 @@ def leg_pose(q_rad: ArrayLike, side: str = "r", frame: str = "foot", out: Array 
     return res.reshape(batch + (4, 4))
 
 
+# Half angles from the joint vector: θ13 and θ15 enter negated (e^{−iθ13}, α = θ11 − θ13 − θ15).
+_HALF = np.array([0.5, 0.5, 0.5, -0.5, -0.5, 0.5])[:, None]
+# X0 + i Y0 = (L7 + i L8) + (L7 − i L8) e^{−iθ13}
+_K1, _K2 = complex(_L7, _L8), complex(_L7, -_L8)
+
+
 def _kernel(q: Array, out: Array, ws: _Workspace, mirror: bool, ankle: bool) -> None:
+    """One chunk: ``q`` ``(m, 6)`` radians → ``out`` ``(m, 4, 4)``.
+
+    Numpy makes one pass over memory per operation, so the kernel is written to make few of them:
+    sines and cosines from one SIMD ``tan`` of the half angles, and the pose held as eight complex
+    numbers per sample, each a pair of neighbouring entries of the row-major 4×4 (so one complex
+    multiply does the work of six real passes: the rotation by θ17 of the first two columns, the
+    knee-and-hip-pitch chain of the position). Rows 0 and 2 are then mixed by Ry(−θ7').
+    """
     mul = np.multiply
-    a, O = ws.a, ws.o
-    np.copyto(a, q.T)
-    if mirror:
-        np.negative(a, out=a)
-    a[0] += np.pi / 4.0  # θ7' = θ7 + 45°
-    sincos_into(a, ws.s, ws.c, ws.sc)
-    s7, s9, s17 = ws.s[0], ws.s[1], ws.s[5]  # θ11, θ13, θ15 enter through α and the ankle routine
-    c7, c9, c17 = ws.c[0], ws.c[1], ws.c[5]
-    sd, cd, sa, ca, u, v, X0, Y0, a1, b1, w1, w2 = ws.t
-    _alpha(ws.s, ws.c, sd, cd, sa, ca, u)
-    # Rz(θ9) Rx(α) Rz(−θ17) = rows C0 = (c9c17 + s9cα s17, c9s17 − s9cα c17, s9 sα),
-    # C1 = (s9c17 − c9cα s17, s9s17 + c9cα c17, −c9 sα), C2 = (−sα s17, sα c17, cα)
-    mul(s9, ca, out=v)
-    mul(c9, c17, out=w1)
-    mul(v, s17, out=u)
-    w1 += u  # C00
-    mul(c9, s17, out=w2)
-    mul(v, c17, out=u)
-    w2 -= u  # C01
-    mul(s9, sa, out=v)  # C02
-    mul(sa, s17, out=X0)  # −C20
-    mul(sa, c17, out=Y0)  # C21
-    # Ry(−θ7'): row0 = c7 C0 − s7 C2, row2 = s7 C0 + c7 C2
-    mul(c7, w1, out=O[0])
-    mul(s7, X0, out=u)
-    O[0] += u
-    mul(c7, w2, out=O[1])
-    mul(s7, Y0, out=u)
-    O[1] -= u
-    mul(c7, v, out=O[2])
-    mul(s7, ca, out=u)
-    O[2] -= u
-    mul(s7, w1, out=O[8])
-    mul(c7, X0, out=u)
-    O[8] -= u
-    mul(s7, w2, out=O[9])
-    mul(c7, Y0, out=u)
-    O[9] += u
-    mul(s7, v, out=O[10])
-    mul(c7, ca, out=u)
-    O[10] += u
-    mul(c9, ca, out=v)
-    mul(s9, c17, out=O[4])
-    mul(v, s17, out=u)
-    O[4] -= u
-    mul(s9, s17, out=O[5])
-    mul(v, c17, out=u)
-    O[5] += u
-    mul(c9, sa, out=O[6])
-    np.negative(O[6], out=O[6])
-    _ankle(ws.s, ws.c, (_L5, _L6, _L7, _L8), (X0, Y0, a1, b1, u, v), O[3], O[7], O[11])
-    if ankle:
-        np.take(O, _ANKLE_SRC, axis=0, out=ws.o2)
-        ws.o2 *= _ANKLE_SIGN
-        O = ws.o2
-    else:  # foot sole: p12 = p11 − L9 y12
-        mul(O[1], _L9, out=u)
-        O[3] -= u
-        mul(O[5], _L9, out=u)
-        O[7] -= u
-        mul(O[9], _L9, out=u)
-        O[11] -= u
-    if mirror:
-        for r in _MIRROR_ROWS:
-            np.negative(O[r], out=O[r])
+    m = ws.m
+    H, U, E, K, P, Z = ws.h, ws.u, ws.e, ws.k, ws.p, ws.z
+    Er, Ei = E.real, E.imag
+    mul(q.T, -_HALF if mirror else _HALF, H)  # the left leg is the mirror of the right one at −q
+    H[0] += np.pi / 8.0  # θ7' = θ7 + 45°
+    H[4] += H[2]
+    H[4] += H[3]  # α/2
+    np.tan(H, H)  # t = tan(θ/2): sin θ = t (1 + cos θ), 1 + cos θ = 2/(1 + t²)
+    mul(H, H, U)
+    U += 1.0
+    np.divide(2.0, U, U)
+    mul(H[1:], U[1:], Ei[1:])
+    np.subtract(U[1:], 1.0, Er[1:])
+    mul(H[0], U[0], K[1].real)
+    np.subtract(U[0], 1.0, K[0].real)
+    Kc, Ks = K
+    ca, sa = Er[4], Ei[4]
+    e9 = E[1].view(np.float64).reshape(m, 2).T  # (c9, s9)
+    Q, T = Z[0], Z[1:3]
+    mul(E[3], _K2, Q)
+    Q += _K1  # X0 + i Y0
+    Q *= E[2]  # a1 + i b1 = e^{iθ11} (X0 + i Y0)
+    # Before Ry(−θ7'), the first two columns of the rows (2, 0, 1) are ξ e^{iθ17} with
+    # ξ = (i sα, c9 − i s9 cα, s9 + i c9 cα); built in (P6, P4, P2)
+    np.copyto(P[4:1:-2].real, e9)
+    mul(e9[::-1], ca, P[4:1:-2].imag)
+    np.negative(P[4].imag, P[4].imag)
+    np.copyto(P[6].imag, sa)
+    P[6:1:-2] *= E[5]
+    # ... and column 2 + i·position: (cα − i b1, s9 sα + i s9 a1, −c9 sα − i (c9 a1 + L6))
+    u = P[5:2:-2]
+    mul(e9[::-1], sa, u.real)
+    mul(e9[::-1], Q.real, u.imag)
+    np.negative(P[3], P[3])
+    np.copyto(P[7].real, ca)
+    np.negative(Q.imag, P[7].imag)
+    if not ankle:  # the sole: p12 = p11 − L9 y12
+        W = ws.h[0:3]
+        mul(P[6:1:-2].imag, _L9, W)
+        P[7:2:-2].imag.__isub__(W)
+    P[3].imag -= _L6
+    # Ry(−θ7'): row 0 = c7 A − s7 B, row 2 = s7 A + c7 B
+    A, B = P[4:6], P[6:8]
+    mul(A, Kc, P[0:2])
+    mul(B, Ks, T)
+    P[0:2] -= T
+    A *= Ks
+    B *= Kc
+    A += B
+    P[1].imag -= _L5
+    P[6] = 0.0
+    P[7] = 1j
+    if ankle:  # frame 11: columns (x11, y11, z11) = (−y12, −x12, −z12)
+        np.conjugate(P[0:6], P[0:6])
+        P[0:6:2] *= -1j
+        P[1:6:2] *= -1.0
+    if mirror:  # M T M with M = diag(−1, 1, 1, 1)
+        np.conjugate(P[0], P[0])
+        np.negative(P[1], P[1])
+        np.negative(P[2].real, P[2].real)
+        np.negative(P[4].real, P[4].real)
         if ankle:  # M T D with D = diag(1, −1, 1, 1): columns x and y flip against M T M
-            for r in (0, 1, 4, 5, 8, 9):
-                np.negative(O[r], out=O[r])
-    np.copyto(out.reshape(-1, 16)[:, :12], O.T)
+            np.negative(P[0:6:2], P[0:6:2])
+    np.copyto(out.reshape(-1, 16).view(np.complex128), P.T)
 
 
 def _scalar(q: Array, mirror: bool, ankle: bool) -> Array:
