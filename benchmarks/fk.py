@@ -1,6 +1,6 @@
 """Forward-kinematics benchmark: prints one JSON object.
 
-    python benchmarks/fk.py [--n 1000000] [--repeat 5]
+    python benchmarks/fk.py [--n 1000000] [--repeat 10]
 
 Keys: ``leg_fk_poses_per_s`` (full 4×4 pose of the right foot frame in the pelvis frame, batch of
 N random in-limit poses, one core, best of ``--repeat``), ``single_pose_latency_us`` (one pose
@@ -37,7 +37,7 @@ from bioloidctl.kinematics.legs import LEG_IDS, leg_pose  # noqa: E402
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--n", type=int, default=1_000_000)
-    ap.add_argument("--repeat", type=int, default=5)
+    ap.add_argument("--repeat", type=int, default=10)
     args = ap.parse_args()
     robot = model.builtin()
     ids = robot.motor_ids

@@ -10,8 +10,12 @@ The compact forms of kinematics.md §2 (eqs 31, 34–36), with θ7' = θ7 + 45°
 The left leg is the exact mirror: ``Pel_T_PrIz12(q) = M · Pel_T_PrDr12(−q) · M`` with
 ``M = diag(−1, 1, 1, 1)``; the ankle frame also flips its lateral axis y11.
 
-Evaluated in cache-sized chunks with preallocated buffers (numpy's float64 sin/cos and the
-allocation of temporaries would otherwise dominate). Equal to the elementary chains to ~1e-13 mm
+Evaluated in cache-sized chunks with preallocated buffers. Numpy makes one pass over memory per
+operation, so the cost is the number of passes: sines and cosines come from one SIMD ``tan`` of the
+half angles (numpy's float64 sin/cos are scalar code), and the 4×4 is carried as eight complex
+numbers, each a pair of neighbouring row-major entries, so every planar rotation applied on the
+right (θ17 on columns 0–1, θ11 on the knee chain) is one complex multiply; its output is the
+row-major ``(..., 4, 4)`` itself viewed as complex. Equal to the elementary chains to ~1e-13 mm
 (tests).
 """
 
@@ -41,9 +45,8 @@ class _Workspace:
 
     def __init__(self, m: int) -> None:
         self.m = m
-        self.h = np.empty((6, m))  # half angles, then their tangents
-        self.u = np.empty((6, m))  # 2/(1 + t²) = 1 + cos θ
-        self.e = np.empty((6, m), dtype=np.complex128)  # rows θ9, θ11, −θ13, α of e^{iθ} (0 and 5 spare)
+        self.hu = np.empty((12, m))  # rows 0-5: half angles → tangents → sines; 6-11: cosines
+        self.e = np.zeros((6, m), dtype=np.complex128)  # e^{iθ} of rows 2 (θ11), 3 (−θ13), 5 (θ17)
         self.k = np.zeros((2, m), dtype=np.complex128)  # cos θ7' + 0i, sin θ7' + 0i
         self.z = np.empty((3, m), dtype=np.complex128)  # scratch
         self.p = np.empty((8, m), dtype=np.complex128)  # the pose, row-major, as 8 complex pairs
@@ -102,9 +105,8 @@ def _kernel(q: Array, out: Array, ws: _Workspace, mirror: bool, ankle: bool) -> 
     knee-and-hip-pitch chain of the position). Rows 0 and 2 are then mixed by Ry(−θ7').
     """
     mul = np.multiply
-    m = ws.m
-    H, U, E, K, P, Z = ws.h, ws.u, ws.e, ws.k, ws.p, ws.z
-    Er, Ei = E.real, E.imag
+    HU, E, K, P, Z = ws.hu, ws.e, ws.k, ws.p, ws.z
+    H, U = HU[0:6], HU[6:12]
     mul(q.T, -_HALF if mirror else _HALF, H)  # the left leg is the mirror of the right one at −q
     H[0] += np.pi / 8.0  # θ7' = θ7 + 45°
     H[4] += H[2]
@@ -113,13 +115,16 @@ def _kernel(q: Array, out: Array, ws: _Workspace, mirror: bool, ankle: bool) -> 
     mul(H, H, U)
     U += 1.0
     np.divide(2.0, U, U)
-    mul(H[1:], U[1:], Ei[1:])
-    np.subtract(U[1:], 1.0, Er[1:])
-    mul(H[0], U[0], K[1].real)
-    np.subtract(U[0], 1.0, K[0].real)
+    H *= U
+    U -= 1.0  # H: sines, U: cosines
+    np.copyto(E[2:6:3].real, U[2:6:3])
+    np.copyto(E[2:6:3].imag, H[2:6:3])
+    np.copyto(E[3].real, U[3])
+    np.copyto(E[3].imag, H[3])
+    np.copyto(K.real, HU[6::-6])  # (c7, s7)
     Kc, Ks = K
-    ca, sa = Er[4], Ei[4]
-    e9 = E[1].view(np.float64).reshape(m, 2).T  # (c9, s9)
+    ca, sa = U[4], H[4]
+    e9 = HU[7::-6]  # (c9, s9)
     Q, T = Z[0], Z[1:3]
     mul(E[3], _K2, Q)
     Q += _K1  # X0 + i Y0
@@ -139,7 +144,7 @@ def _kernel(q: Array, out: Array, ws: _Workspace, mirror: bool, ankle: bool) -> 
     np.copyto(P[7].real, ca)
     np.negative(Q.imag, P[7].imag)
     if not ankle:  # the sole: p12 = p11 − L9 y12
-        W = ws.h[0:3]
+        W = ws.hu[0:3]
         mul(P[6:1:-2].imag, _L9, W)
         P[7:2:-2].imag.__isub__(W)
     P[3].imag -= _L6
