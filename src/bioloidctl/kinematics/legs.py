@@ -46,7 +46,7 @@ class _Workspace:
     def __init__(self, m: int) -> None:
         self.m = m
         self.hu = np.empty((12, m))  # rows 0-5: half angles → tangents → sines; 6-11: cosines
-        self.e = np.zeros((6, m), dtype=np.complex128)  # e^{iθ} of rows 2 (θ11), 3 (−θ13), 5 (θ17)
+        self.e = np.empty((3, m), dtype=np.complex128)  # e^{iθ11}, e^{−iθ13}, e^{iθ17}
         self.k = np.zeros((2, m), dtype=np.complex128)  # cos θ7' + 0i, sin θ7' + 0i
         self.z = np.empty((3, m), dtype=np.complex128)  # scratch
         self.p = np.empty((8, m), dtype=np.complex128)  # the pose, row-major, as 8 complex pairs
@@ -117,25 +117,25 @@ def _kernel(q: Array, out: Array, ws: _Workspace, mirror: bool, ankle: bool) -> 
     np.divide(2.0, U, U)
     H *= U
     U -= 1.0  # H: sines, U: cosines
-    np.copyto(E[2:6:3].real, U[2:6:3])
-    np.copyto(E[2:6:3].imag, H[2:6:3])
-    np.copyto(E[3].real, U[3])
-    np.copyto(E[3].imag, H[3])
+    np.copyto(E[0:2].real, U[2:4])
+    np.copyto(E[0:2].imag, H[2:4])
+    np.copyto(E[2].real, U[5])
+    np.copyto(E[2].imag, H[5])
     np.copyto(K.real, HU[6::-6])  # (c7, s7)
     Kc, Ks = K
     ca, sa = U[4], H[4]
     e9 = HU[7::-6]  # (c9, s9)
     Q, T = Z[0], Z[1:3]
-    mul(E[3], _K2, Q)
+    mul(E[1], _K2, Q)
     Q += _K1  # X0 + i Y0
-    Q *= E[2]  # a1 + i b1 = e^{iθ11} (X0 + i Y0)
+    Q *= E[0]  # a1 + i b1 = e^{iθ11} (X0 + i Y0)
     # Before Ry(−θ7'), the first two columns of the rows (2, 0, 1) are ξ e^{iθ17} with
     # ξ = (i sα, c9 − i s9 cα, s9 + i c9 cα); built in (P6, P4, P2)
     np.copyto(P[4:1:-2].real, e9)
     mul(e9[::-1], ca, P[4:1:-2].imag)
     np.negative(P[4].imag, P[4].imag)
     np.copyto(P[6].imag, sa)
-    P[6:1:-2] *= E[5]
+    P[6:1:-2] *= E[2]
     # ... and column 2 + i·position: (cα − i b1, s9 sα + i s9 a1, −c9 sα − i (c9 a1 + L6))
     u = P[5:2:-2]
     mul(e9[::-1], sa, u.real)
@@ -144,9 +144,10 @@ def _kernel(q: Array, out: Array, ws: _Workspace, mirror: bool, ankle: bool) -> 
     np.copyto(P[7].real, ca)
     np.negative(Q.imag, P[7].imag)
     if not ankle:  # the sole: p12 = p11 − L9 y12
-        W = ws.hu[0:3]
+        W = H[0:3]  # free again
         mul(P[6:1:-2].imag, _L9, W)
-        P[7:2:-2].imag.__isub__(W)
+        col2 = P[7:2:-2].imag
+        col2 -= W
     P[3].imag -= _L6
     # Ry(−θ7'): row 0 = c7 A − s7 B, row 2 = s7 A + c7 B
     A, B = P[4:6], P[6:8]
