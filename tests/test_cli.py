@@ -119,7 +119,7 @@ def test_fk_limit_warning_and_strict(cli):
     [
         (["fk", "--angles", "99=3"], None, "id 99 is not a motor"),
         (["fk", "--angles", "1=abc"], None, "is not a number"),
-        (["fk", "--angles", "1=3", "--pose", "init"], None, "give only one of"),
+        (["fk", "--angles", "1=3", "--positions", "1=300"], None, "given by both"),
         (["fk", "--positions", "1=2000"], None, "outside 0…1023"),
         (["fk", "--frames", "r_knee"], None, "unknown frame 'r_knee'"),
         (["fk", "--pose", "sit"], None, "unknown pose 'sit'"),

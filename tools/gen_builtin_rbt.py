@@ -12,6 +12,7 @@ report's joint rotation. So FK through the part tree equals the report's chains 
 
 from __future__ import annotations
 
+import dataclasses
 import sys
 from pathlib import Path
 
@@ -62,6 +63,37 @@ NAMES = {
 }
 TORSO_T = (0.0, 0.0, 1.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0, 1.0, 0.0, 302.5)  # as RoboPlus places f51
 
+# The mass model (docs/mass.md): the report author's link masses (g) and centre-of-mass offsets
+# (mm) in the frame of the joint that moves the link (our motor part j<id>), right side; the left
+# side is the mirror image. The source gives magnitudes; the signs are ours (docs/mass.md §2):
+# toward the next joint or end frame where the link reaches along that axis; for the hip and
+# ankle blocks (whose next joint is coincident) toward the knee; otherwise as printed.
+LINK_NAMES = {
+    1: "shoulder",
+    3: "upper_arm",
+    5: "forearm",
+    7: "hip_yaw",
+    9: "hip",
+    11: "thigh",
+    13: "shin",
+    15: "ankle",
+    17: "foot",
+}
+RIGHT_MASSES: dict[int, tuple[float, tuple[float, float, float]]] = {
+    1: (11.9, (0.0, -4.06, 10.64)),
+    3: (76.5, (0.0, -22.58, 0.83)),
+    5: (76.7, (-0.98, -23.94, 0.92)),
+    7: (15.1, (0.0, 8.0, 17.59)),
+    9: (137.0, (0.0, -15.03, 16.04)),
+    11: (31.2, (-44.37, -1.22, 0.0)),
+    13: (86.7, (11.09, -15.24, 0.0)),
+    15: (137.0, (16.04, -15.03, 0.0)),
+    17: (37.4, (27.09, 5.66, 11.17)),
+}
+#: the trunk (CM-510, battery, chest and back, pelvis plate): on part f51, its offset Lc0 given in
+#: the pelvis frame, which is the torso frame moved 89.5 mm down
+TRUNK = (695.4, (1.71, 66.55 + C.TORSO_TO_PELVIS_Y, 18.27))
+
 
 def limb_parts(chain: C.Chain, side: str) -> tuple[list[FrameDef], Part]:
     """The motor-part subtree of a chain, and the frames that sit on the chain's base part."""
@@ -100,6 +132,34 @@ def limb_parts(chain: C.Chain, side: str) -> tuple[list[FrameDef], Part]:
     return base_frames, child
 
 
+def with_masses(robot: Robot) -> Robot:
+    """The model with the mass table above on its parts; the left side mirrored from the right."""
+    from bioloidctl.kinematics.tree import TreeKinematics
+
+    tree = TreeKinematics(robot)
+    index = {p.motor_id: i for i, p in enumerate(tree.parts) if p.motor_id is not None}
+    zero = tree.part_poses(np.zeros(len(robot.motor_ids)))
+    M = np.diag([-1.0, 1.0, 1.0, 1.0])  # x -> -x in the torso frame
+    T_world_torso = tree.parts[0].T
+    mirror = T_world_torso @ M @ np.linalg.inv(T_world_torso)  # the same mirror in the world frame
+    table: dict[int, tuple[str, float, tuple[float, float, float]]] = {}
+    for rid, lid in robot.mirror.pairs():
+        mass, com = RIGHT_MASSES[rid]
+        p_world = zero[index[rid]] @ np.array([*com, 1.0])
+        c_left = np.linalg.inv(zero[index[lid]]) @ mirror @ p_world
+        table[index[rid]] = (f"r_{LINK_NAMES[rid]}", mass, com)
+        table[index[lid]] = (f"l_{LINK_NAMES[rid]}", mass, tuple(round(float(v), 9) + 0.0 for v in c_left[:3]))
+    table[0] = ("trunk", TRUNK[0], TRUNK[1])
+
+    def fn(i: int, part: Part) -> Part:
+        if i not in table:
+            return part
+        name, mass, com = table[i]
+        return dataclasses.replace(part, link=name, mass_g=mass, com_mm=com)
+
+    return robot.replace_parts(fn)
+
+
 def build() -> Robot:
     motors = tuple(
         Motor(
@@ -130,7 +190,7 @@ def build() -> Robot:
         children=(ra, la, pelvis),
         frames=(FrameDef("torso", base=True), *ra_frames, *la_frames),
     )
-    return Robot(
+    robot = Robot(
         names=(Name("Premium Humanoid A-type"), Name("프리미엄휴머노이드A타입", "kor")),
         motors=motors,
         mirror=Mirror((1, 3, 5, 7, 9, 11, 13, 15, 17), (2, 4, 6, 8, 10, 12, 14, 16, 18)),
@@ -138,6 +198,7 @@ def build() -> Robot:
         parts=(torso,),
         lengths=tuple(C.LENGTHS.items()),
     )
+    return with_masses(robot)
 
 
 def main() -> None:

@@ -5,6 +5,7 @@ from __future__ import annotations
 import typer
 
 from .. import __version__
+from .com import com_command
 from .convert import convert_command
 from .fk import fk_command
 from .ik import ik_command
@@ -42,6 +43,7 @@ app.command("validate")(validate_command)
 app.command("fk")(fk_command)
 app.command("ik")(ik_command)
 app.command("rpy")(rpy_command)
+app.command("com")(com_command)
 app.command("convert")(convert_command)
 app.command("workspace")(workspace_command)
 app.add_typer(servo_app, name="servo")

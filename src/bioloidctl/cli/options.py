@@ -20,30 +20,39 @@ ModelOpt = typer.Option(
 LimitsOpt = typer.Option(
     None, "--limits", help='Joint-limit overrides, JSON {"15": [-23, 99], …} (degrees).', show_default=False
 )
-AnglesOpt = typer.Option(None, "--angles", "-a", help='Joint angles in degrees, "1=-45,8=45" (ids not given = 0).')
-PositionsOpt = typer.Option(None, "--positions", "-p", help='AX-12 positions, "1=205,2=818" (ids not given = 512).')
-PoseOpt = typer.Option(None, "--pose", help="A named pose: init (the model's init values) or zero.")
+MassesOpt = typer.Option(
+    None,
+    "--masses",
+    help='Link or part masses, JSON {"trunk": 700, "r_foot": 40} (grams; or {"mass_g", "com_mm"}).',
+    show_default=False,
+)
+AnglesOpt = typer.Option(
+    None, "--angles", "-a", help='Joint angles in degrees, "1=-45,8=45" (other ids: from --pose, else 0).'
+)
+PositionsOpt = typer.Option(
+    None, "--positions", "-p", help='AX-12 positions, "1=205,2=818" (other ids: from --pose, else 512).'
+)
+PoseOpt = typer.Option(None, "--pose", help="A named pose: init or zero; --angles/--positions override its ids.")
 InputOpt = typer.Option(
     None, "--input", "-i", help='Batch of poses, JSON Lines ({"angles_deg": {...}} or {"positions": {...}}); - = stdin.'
 )
 
 
-def load_model(path: Optional[Path], limits: Optional[Path]) -> Robot:
-    return model_pkg.load(path, limits)
+def load_model(path: Optional[Path], limits: Optional[Path], masses: Optional[Path] = None) -> Robot:
+    return model_pkg.load(path, limits, masses)
 
 
 def single_pose(robot: Robot, angles: str | None, positions: str | None, pose: str | None) -> np.ndarray | None:
-    """The one pose given on the command line, ``(n,)`` degrees, or ``None`` if none was given."""
-    given = [n for n, v in (("--angles", angles), ("--positions", positions), ("--pose", pose)) if v is not None]
-    if len(given) > 1:
-        raise UsageError(f"give only one of --angles, --positions, --pose (got {', '.join(given)})")
-    if angles is not None:
-        return posemod.from_angles(robot, parse_id_values(angles, "--angles"), "--angles")
-    if positions is not None:
-        return posemod.from_positions(robot, parse_id_values(positions, "--positions"), "--positions")
-    if pose is not None:
-        return posemod.named_pose(robot, pose)
-    return None
+    """The one pose given on the command line, ``(n,)`` degrees, or ``None`` if none was given.
+
+    ``--pose`` is the base (default: zero); ``--angles`` and ``--positions`` set the ids they name
+    on top of it (an id may be named by only one of them)."""
+    if angles is None and positions is None and pose is None:
+        return None
+    base = posemod.named_pose(robot, pose if pose is not None else "zero")
+    a = parse_id_values(angles, "--angles") if angles is not None else None
+    p = parse_id_values(positions, "--positions") if positions is not None else None
+    return posemod.with_values(robot, base, a, p)
 
 
 def poses(

@@ -14,13 +14,21 @@ from .rpy import matrix_to_pry, pry_to_matrix
 from .transforms import Array
 from .tree import TreeKinematics
 
-__all__ = ["fk", "tree_of", "matrix_to_pry", "pry_to_matrix", "TreeKinematics"]
+__all__ = ["fk", "tree_of", "mass_of", "matrix_to_pry", "pry_to_matrix", "TreeKinematics"]
 
 
 @lru_cache(maxsize=8)
 def tree_of(robot: Robot) -> TreeKinematics:
     """The compiled :class:`TreeKinematics` of a model (cached)."""
     return TreeKinematics(robot)
+
+
+@lru_cache(maxsize=8)
+def mass_of(robot: Robot):
+    """The compiled :class:`~bioloidctl.kinematics.mass.MassKinematics` of a model (cached)."""
+    from .mass import MassKinematics
+
+    return MassKinematics(robot, tree_of(robot))
 
 
 def fk(

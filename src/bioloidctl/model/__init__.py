@@ -9,7 +9,7 @@ from importlib import resources
 from pathlib import Path
 
 from ..errors import ModelError
-from . import rbt
+from . import mass, rbt
 from .robot import FrameDef, Mirror, Motor, Name, Part, Robot
 
 __all__ = [
@@ -24,6 +24,7 @@ __all__ = [
     "builtin_path",
     "load",
     "load_limits",
+    "mass",
     "rbt",
 ]
 
@@ -41,12 +42,19 @@ def builtin() -> Robot:
     return rbt.read(builtin_path())
 
 
-def load(path: str | os.PathLike[str] | None = None, limits: str | os.PathLike[str] | None = None) -> Robot:
+def load(
+    path: str | os.PathLike[str] | None = None,
+    limits: str | os.PathLike[str] | None = None,
+    masses: str | os.PathLike[str] | None = None,
+) -> Robot:
     """A model from an ``.rbt`` (the built-in one when ``path`` is ``None`` or ``"builtin"``),
-    with its limits overridden from a limits file when ``limits`` is given."""
+    with its limits overridden from a limits file when ``limits`` is given, and its link masses
+    from a masses file when ``masses`` is given (:func:`bioloidctl.model.mass.with_masses`)."""
     robot = builtin() if path is None or str(path) in ("builtin", BUILTIN_NAME) else rbt.read(path)
     if limits is not None:
         robot = robot.with_limits(load_limits(limits))
+    if masses is not None:
+        robot = mass.with_masses(robot, mass.load_masses(masses), where=str(masses))
     return robot
 
 

@@ -20,6 +20,7 @@ __all__ = [
     "quantisation_deg",
     "from_angles",
     "from_positions",
+    "with_values",
     "init_pose",
     "named_pose",
     "limit_violations",
@@ -59,6 +60,30 @@ def from_positions(robot: Robot, positions: Mapping[int, float], where: str = "p
         if not POSITION_MIN <= float(v) <= POSITION_MAX:
             raise UsageError(f"position {v} of id {mid} is outside {POSITION_MIN}…{POSITION_MAX}", where=where)
         q[_index(robot, mid, where)] = float(deg_from_position(v))
+    return q
+
+
+def with_values(
+    robot: Robot,
+    q_deg: np.ndarray,
+    angles_deg: Mapping[int, float] | None = None,
+    positions: Mapping[int, float] | None = None,
+) -> np.ndarray:
+    """A copy of the pose ``q_deg`` ``(n,)`` with the ids of ``angles_deg`` (degrees) and
+    ``positions`` (AX-12 units) set; an id may appear in only one of them."""
+    a, p = dict(angles_deg or {}), dict(positions or {})
+    both = sorted(set(a) & set(p))
+    if both:
+        raise UsageError(f"id {both[0]} is given by both --angles and --positions")
+    q = np.array(q_deg, dtype=np.float64)
+    if a:
+        deg = from_angles(robot, a, "--angles")
+        for mid in a:
+            q[_index(robot, mid, "--angles")] = deg[_index(robot, mid, "--angles")]
+    if p:
+        deg = from_positions(robot, p, "--positions")
+        for mid in p:
+            q[_index(robot, mid, "--positions")] = deg[_index(robot, mid, "--positions")]
     return q
 
 

@@ -8,7 +8,8 @@ values. Strict: every ``T`` is exactly 12 finite numbers whose 3×3 part is a pr
 
 bioloidctl extensions (ignored by RoboPlus-style readers that look up known names only):
 ``<Motor … axis="-z" min_deg="-100" max_deg="90">``, ``<Frame name="r_hand" T="…"/>`` inside a
-``<Part>``, and ``<Lengths L0="47" …/>`` in ``<General>``.
+``<Part>``, ``<Lengths L0="47" …/>`` in ``<General>``, and the mass model on ``<Part>``:
+``link="r_thigh" mass_g="31.2" com_mm="-44.37 -1.22 0"`` (grams; centre of mass in the part's frame).
 """
 
 from __future__ import annotations
@@ -189,6 +190,27 @@ def _parse_part(el: etree._Element, col: _Collector, path: str) -> Part:
         mtype = mtype.strip()
         if mtype not in ("body", "horn"):
             col.error(f"{what}: type={mtype!r}, expected body or horn", el.sourceline)
+    mass = _float_attr(el, "mass_g", col, what)
+    if mass is not None and mass <= 0:
+        col.error(f"{what}: mass_g={mass:g} must be > 0 grams (leave it out for a massless part)", el.sourceline)
+        mass = None
+    com = None
+    if el.get("com_mm") is not None:
+        toks = el.get("com_mm", "").replace(",", " ").split()
+        try:
+            vals = [float(t) for t in toks]
+        except ValueError:
+            vals = []
+        if len(vals) != 3 or not all(math.isfinite(v) for v in vals):
+            col.error(f"{what}: com_mm={el.get('com_mm')!r} must be three finite numbers (mm)", el.sourceline)
+        else:
+            com = (vals[0], vals[1], vals[2])
+    if com is not None and mass is None:
+        col.error(f"{what}: com_mm is given without mass_g", el.sourceline)
+    if mass is not None and com is None:
+        com = (0.0, 0.0, 0.0)
+    link = el.get("link")
+    link = link.strip() if link is not None and link.strip() else None
     children: list[Part] = []
     frames: list[FrameDef] = []
     i = 0
@@ -208,6 +230,9 @@ def _parse_part(el: etree._Element, col: _Collector, path: str) -> Part:
         children=tuple(children),
         frames=tuple(frames),
         line=el.sourceline,
+        mass_g=mass,
+        com_mm=com,
+        link=link,
     )
 
 
@@ -398,6 +423,9 @@ def check_model(robot: Robot) -> list[Problem]:
     for mid, m in seen.items():
         if mid not in part_ids and robot.parts:
             out.append(Problem(f"motor {mid} has no part in <Object3D>", m.line, "warning"))
+    from .mass import check_masses
+
+    out.extend(Problem(msg, line) for msg, line in check_masses(robot))
     return out
 
 
@@ -458,6 +486,11 @@ def dumps(robot: Robot) -> str:
             el.set("id", str(part.motor_id))
         if part.motor_type is not None:
             el.set("type", part.motor_type)
+        if part.link is not None:
+            el.set("link", part.link)
+        if part.mass_g is not None:
+            el.set("mass_g", _fmt(part.mass_g))
+            el.set("com_mm", " ".join(_fmt(round(v, 6)) for v in (part.com_mm or (0.0, 0.0, 0.0))))
         for f in part.frames:
             fe = etree.SubElement(el, "Frame")
             fe.set("name", f.name)

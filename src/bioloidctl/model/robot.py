@@ -6,7 +6,9 @@ compare and hash by value; :attr:`Part.matrix` gives the ``(4, 4)`` array.
 
 from __future__ import annotations
 
-from collections.abc import Iterator
+import dataclasses
+import functools
+from collections.abc import Callable, Iterator
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -79,6 +81,10 @@ class Part:
     ``T``: pose of the part in its parent part (row-major 3×4, mm). A motor part (``motor_id``
     set) turns its children, and its moving side, by the joint angle about its motor's axis;
     ``motor_type`` is ``"body"`` (the body moves) or ``"horn"`` (the horn moves).
+
+    Mass extension (bioloidctl; RoboPlus ignores it): ``mass_g`` (grams) and ``com_mm`` (the
+    part's centre of mass in its own frame, mm); ``link``: a name for the rigid link this part
+    heads (a motor part, or a root part), e.g. ``"r_thigh"``.
     """
 
     name: str
@@ -88,6 +94,9 @@ class Part:
     children: tuple[Part, ...] = ()
     frames: tuple[FrameDef, ...] = ()
     line: int | None = field(default=None, compare=False)
+    mass_g: float | None = None
+    com_mm: tuple[float, float, float] | None = None
+    link: str | None = None
 
     @property
     def matrix(self) -> np.ndarray:
@@ -124,9 +133,9 @@ class Robot:
                 return n.text
         return self.names[0].text if self.names else ""
 
-    @property
+    @functools.cached_property
     def motor_ids(self) -> tuple[int, ...]:
-        """Motor ids, ascending: the order of every joint vector ``(..., n)``."""
+        """Motor ids, ascending: the order of every joint vector ``(..., n)`` (computed once)."""
         return tuple(sorted(m.id for m in self.motors))
 
     def motor(self, motor_id: int) -> Motor:
@@ -153,6 +162,20 @@ class Robot:
             out[i] = (lo if m.min_deg is None else m.min_deg, hi if m.max_deg is None else m.max_deg)
         return out
 
+    def replace_parts(self, fn: Callable[[int, Part], Part]) -> Robot:
+        """A copy with every part replaced by ``fn(index, part)`` (index in :meth:`iter_parts`
+        order; ``fn`` must keep the children it is given)."""
+        counter = iter(range(1 << 30))
+
+        def visit(part: Part) -> Part:
+            idx = next(counter)
+            new = fn(idx, part)
+            kids = tuple(visit(c) for c in part.children)
+            return dataclasses.replace(new, children=kids)
+
+        parts = tuple(visit(p) for p in self.parts)
+        return dataclasses.replace(self, parts=parts)
+
     def with_limits(self, limits: dict[int, tuple[float, float]]) -> Robot:
         """A copy with the limits of the given motor ids replaced (degrees)."""
         known = set(self.motor_ids)
@@ -163,4 +186,4 @@ class Robot:
             Motor(m.id, m.model, m.init, m.axis, *limits[m.id], line=m.line) if m.id in limits else m
             for m in self.motors
         )
-        return Robot(self.names, motors, self.mirror, self.ik_module, self.parts, self.lengths, self.source)
+        return dataclasses.replace(self, motors=motors)

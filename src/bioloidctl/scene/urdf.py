@@ -1,5 +1,6 @@
 """URDF writer: a link per rigid group between motors, a revolute joint per motor (axis, limits
-from the model), the named frames as fixed child links, STL meshes written beside it (metres)."""
+from the model), the named frames as fixed child links, STL meshes written beside it (metres);
+every link with a mass has an ``<inertial>`` and a ``<collision>`` box (:mod:`.physics`)."""
 
 from __future__ import annotations
 
@@ -13,6 +14,7 @@ from ..fileio import write_atomic
 from ..kinematics.tree import TreeKinematics
 from ..model.robot import Robot
 from .parts import Mesh, find_part, load_file, merge, stand_in
+from .physics import LinkPhysics, link_physics
 
 MM = 0.001
 #: the ROS community's joint names for the Premium type A, by servo id (odd = right)
@@ -69,6 +71,17 @@ def _stl(mesh: Mesh) -> bytes:
     return b"bioloidctl".ljust(80, b" ") + struct.pack("<I", len(tri)) + rec.tobytes()
 
 
+def _inertial(ph: LinkPhysics) -> str:
+    x, y, z = (ph.com_mm * MM).tolist()
+    Ig = ph.inertia_g_mm2 * 1e-3 * MM * MM  # g·mm² → kg·m²
+    return (
+        f'    <inertial>\n      <origin xyz="{x:.9g} {y:.9g} {z:.9g}" rpy="0 0 0"/>\n'
+        f'      <mass value="{ph.mass_g * 1e-3:.9g}"/>\n'
+        f'      <inertia ixx="{Ig[0, 0]:.9g}" ixy="0" ixz="0" iyy="{Ig[1, 1]:.9g}" iyz="0" izz="{Ig[2, 2]:.9g}"/>\n'
+        "    </inertial>"
+    )
+
+
 def dumps(
     robot: Robot,
     tree: TreeKinematics,
@@ -87,6 +100,8 @@ def dumps(
     lim = robot.limits_deg()
     used: set[str] = {root_name}
     meshes: dict[str, tuple[Mesh, Mesh | None]] = {}
+    head_of: dict[str, int] = {root_name: 0}
+    physics = link_physics(robot)
 
     def mesh_for(name: str) -> tuple[Mesh, Mesh | None]:
         if name not in meshes:
@@ -112,6 +127,7 @@ def dumps(
                 child += "_"
             used.add(child)
             links[child] = []
+            head_of[child] = i
             link_of[i], T_link[i] = child, np.eye(4)
             axis = np.zeros(3)
             axis[p.axis] = p.sign
@@ -145,14 +161,25 @@ def dumps(
     files: dict[str, bytes] = {}
     out = ['<?xml version="1.0"?>', f"<robot name={quoteattr(robot.name or 'robot')}>"]
     for lname, items in links.items():
+        body = []
+        ph = physics.get(head_of[lname]) if lname in head_of else None
+        if ph is not None:
+            body.append(_inertial(ph))
         if items and mesh_dir is not None:
             merged = merge(*[Mesh(m.vertices @ T[:3, :3].T + T[:3, 3], m.faces) for m, T in items])
             rel = f"{mesh_dir}/{lname}.stl"
             files[rel] = _stl(merged)
-            out.append(
-                f"  <link name={quoteattr(lname)}>\n    <visual>\n"
-                f"      <geometry><mesh filename={quoteattr(rel)}/></geometry>\n    </visual>\n  </link>"
+            body.append(f"    <visual>\n      <geometry><mesh filename={quoteattr(rel)}/></geometry>\n    </visual>")
+        if ph is not None:
+            x, y, z = (ph.box_center_mm * MM).tolist()
+            a, b, c = (ph.box_size_mm * MM).tolist()
+            body.append(
+                f'    <collision name={quoteattr(lname + ("_sole" if ph.sole else "_box"))}>\n'
+                f'      <origin xyz="{x:.9g} {y:.9g} {z:.9g}" rpy="0 0 0"/>\n'
+                f'      <geometry><box size="{a:.9g} {b:.9g} {c:.9g}"/></geometry>\n    </collision>'
             )
+        if body:
+            out.append(f"  <link name={quoteattr(lname)}>\n" + "\n".join(body) + "\n  </link>")
         else:
             out.append(f"  <link name={quoteattr(lname)}/>")
     out += joints

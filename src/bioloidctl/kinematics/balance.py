@@ -1,0 +1,236 @@
+"""Balance: feet in contact, the ground frame, support polygons, static margins and the ZMP.
+
+Feet are the model's frames named ``<side>_foot`` that have four corner frames
+``<side>_foot_p1…p4`` (the built-in model: ``r_foot``, ``l_foot``, the 56 × 93 mm soles of
+``docs/kinematics.md``). A sole's plane is its foot frame's x–z plane, ``+y`` up from the sole.
+
+The ground, per pose, is the plane of the lowest sole: the sole whose plane has every other
+corner above it (or, when none has, the least below); or a given plane ``z = ground_z`` of the
+world frame (the ``.rbt`` root: RoboPlus's frame, x forward, y left, z up, floor at z ≈ 0 at the
+init pose). A corner is *in contact* within ``tol_mm`` of the ground; a foot is in contact when
+any of its corners is. The support polygon is the convex hull of the corners in contact.
+
+The *ground frame* of a pose: z up (the ground's normal), origin at the projection of the mean
+of the soles in contact (of all soles when none is), x the mean forward direction (``+z``) of
+those soles projected on the ground, y = z × x (left).
+
+Margins (mm) are signed distances of the centre of mass's ground projection to the polygon's
+boundary, positive inside; ``NaN`` when no corner is in contact. A polygon of one or two points
+(standing on a corner or an edge) has only non-positive margins.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..errors import ModelError
+from .transforms import Array, invert
+from .tree import TreeKinematics
+
+G_MM_S2 = 9806.65
+
+
+def feet_of(tree: TreeKinematics) -> list[str]:
+    """Frame names of the feet (``<side>_foot`` with corner frames ``_p1…_p4``), in model order."""
+    return [
+        n for n in tree.named_frames() if n.endswith("_foot") and all(f"{n}_p{k}" in tree.frames for k in range(1, 5))
+    ]
+
+
+def side_of(foot: str) -> str:
+    """``"r_foot"`` → ``"r"``."""
+    return foot[: -len("_foot")].rstrip("_") or foot
+
+
+@dataclass
+class Support:
+    """Balance analysis of ``N`` poses (world frame = the ``.rbt`` root).
+
+    ``feet``: foot frame names; ``T_world_ground`` ``(N, 4, 4)``; ``corners_ground`` ``(N, F, 4, 3)``;
+    ``contact`` ``(N, F, 4)`` bool; ``ground_foot`` ``(N,)`` index of the lowest sole;
+    ``com_ground`` ``(N, 3)``; ``margin_mm`` ``(N,)`` (NaN without contact); ``polygons``: per pose
+    the hull ``(k, 3)`` in the ground frame (counter-clockwise seen from above).
+    """
+
+    feet: list[str]
+    T_world_ground: Array
+    corners_ground: Array
+    contact: np.ndarray
+    ground_foot: np.ndarray
+    com_ground: Array
+    margin_mm: Array
+    polygons: list[Array]
+
+    def feet_in_contact(self, i: int) -> list[str]:
+        return [side_of(f) for k, f in enumerate(self.feet) if self.contact[i, k].any()]
+
+
+def hull_2d(pts: Array) -> Array:
+    """Convex hull of ``(k, 2)`` points, counter-clockwise, no repeated or collinear points;
+    returns indices into ``pts``."""
+    order = np.lexsort((pts[:, 1], pts[:, 0]))
+    if len(order) <= 2:
+        uniq = [order[0]] if len(order) else []
+        if len(order) == 2 and not np.allclose(pts[order[0]], pts[order[1]]):
+            uniq.append(order[1])
+        return np.array(uniq, dtype=int)
+
+    def cross(o, a, b) -> float:
+        return (pts[a, 0] - pts[o, 0]) * (pts[b, 1] - pts[o, 1]) - (pts[a, 1] - pts[o, 1]) * (pts[b, 0] - pts[o, 0])
+
+    def half(seq) -> list[int]:
+        h: list[int] = []
+        for p in seq:
+            while len(h) >= 2 and cross(h[-2], h[-1], p) <= 1e-12:
+                h.pop()
+            h.append(int(p))
+        return h
+
+    lower, upper = half(order), half(order[::-1])
+    out = lower[:-1] + upper[:-1]
+    if not out:  # all points coincide
+        out = [int(order[0])]
+    return np.array(out, dtype=int)
+
+
+def signed_margin(poly: Array, p: Array) -> float:
+    """Signed distance of point ``p`` (2,) to the boundary of the convex polygon ``poly`` (k, 2)
+    (counter-clockwise): positive inside. Fewer than 3 vertices: minus the distance to them."""
+    k = len(poly)
+    if k == 0:
+        return float("nan")
+    if k == 1:
+        return -float(np.hypot(*(p - poly[0])))
+    a = poly
+    b = np.roll(poly, -1, axis=0)
+    e = b - a
+    ln = np.hypot(e[:, 0], e[:, 1])
+    d = p - a
+    seg_t = np.clip((d * e).sum(axis=1) / np.where(ln > 0, ln * ln, 1.0), 0.0, 1.0)
+    dist_seg = np.hypot(*(d - seg_t[:, None] * e).T).min()
+    if k == 2:
+        return -float(dist_seg)
+    inside_d = (e[:, 0] * d[:, 1] - e[:, 1] * d[:, 0]) / ln  # left of every edge = inside
+    if (inside_d >= 0).all():
+        return float(inside_d.min())
+    return -float(dist_seg)
+
+
+def _unit(v: Array) -> Array:
+    n = np.linalg.norm(v, axis=-1, keepdims=True)
+    return v / np.where(n > 1e-12, n, 1.0)
+
+
+def support(
+    tree: TreeKinematics,
+    q_deg: Array,
+    com_world: Array,
+    tol_mm: float = 2.0,
+    ground_z: float | None = None,
+) -> Support:
+    """Balance analysis of ``(N, n)`` poses with their centres of mass ``(N, 3)`` (world, mm)."""
+    feet = feet_of(tree)
+    if not feet:
+        raise ModelError("the model has no feet (frames <side>_foot with corners <side>_foot_p1…p4)")
+    q = np.atleast_2d(np.asarray(q_deg, dtype=np.float64))
+    N = q.shape[0]
+    names = feet + [f"{f}_p{k}" for f in feet for k in range(1, 5)]
+    W = tree.world_poses(names, np.radians(q))
+    F = len(feet)
+    T_feet = np.stack([W[f] for f in feet], axis=1)  # (N, F, 4, 4)
+    P = np.stack([np.stack([W[f"{f}_p{k}"][:, :3, 3] for k in range(1, 5)], axis=1) for f in feet], axis=1)
+    flatP = P.reshape(N, F * 4, 3)
+    if ground_z is None:
+        n_all = T_feet[:, :, :3, 1]  # (N, F, 3) sole normals
+        o_all = T_feet[:, :, :3, 3]
+        # heights of every corner over each sole's plane: (N, F, 4F)
+        h = np.einsum("nfk,nfck->nfc", n_all, flatP[:, None, :, :] - o_all[:, :, None, :])
+        g = np.argmax(h.min(axis=2), axis=1)
+        normal = n_all[np.arange(N), g]
+        origin_pt = o_all[np.arange(N), g]
+    else:
+        lowest = P[..., 2].min(axis=2)  # (N, F)
+        g = np.argmin(lowest, axis=1)
+        normal = np.broadcast_to(np.array([0.0, 0.0, 1.0]), (N, 3)).copy()
+        origin_pt = np.broadcast_to(np.array([0.0, 0.0, float(ground_z)]), (N, 3)).copy()
+    heights = np.einsum("nk,nck->nc", normal, flatP - origin_pt[:, None, :]).reshape(N, F, 4)
+    contact = np.abs(heights) <= tol_mm
+    foot_on = contact.any(axis=2)  # (N, F)
+    use = np.where(foot_on.any(axis=1, keepdims=True), foot_on, True)
+    w = use / use.sum(axis=1, keepdims=True)
+    centre = np.einsum("nf,nfk->nk", w, T_feet[:, :, :3, 3])
+    centre -= np.einsum("nk,nk->n", normal, centre - origin_pt)[:, None] * normal
+    fwd = np.einsum("nf,nfk->nk", w, T_feet[:, :, :3, 2])
+    fwd -= np.einsum("nk,nk->n", normal, fwd)[:, None] * normal
+    bad = np.linalg.norm(fwd, axis=1) < 1e-6  # forward along the normal: take the world x
+    if bad.any():
+        alt = np.array([1.0, 0.0, 0.0]) - normal[bad, 0:1] * normal[bad]
+        fwd[bad] = alt
+    x = _unit(fwd)
+    y = np.cross(normal, x)
+    T = np.zeros((N, 4, 4))
+    T[:, :3, 0], T[:, :3, 1], T[:, :3, 2], T[:, :3, 3], T[:, 3, 3] = x, y, normal, centre, 1.0
+    Tinv = invert(T)
+    corners_g = np.einsum("nij,nkj->nki", Tinv[:, :3, :3], flatP) + Tinv[:, None, :3, 3]
+    com = np.asarray(com_world, dtype=np.float64).reshape(N, 3)
+    com_g = np.einsum("nij,nj->ni", Tinv[:, :3, :3], com) + Tinv[:, :3, 3]
+    polys: list[Array] = []
+    margin = np.full(N, np.nan)
+    cmask = contact.reshape(N, F * 4)
+    for i in range(N):
+        pts = corners_g[i, cmask[i]]
+        if not len(pts):
+            polys.append(np.zeros((0, 3)))
+            continue
+        idx = hull_2d(pts[:, :2])
+        poly = pts[idx]
+        polys.append(poly)
+        margin[i] = signed_margin(poly[:, :2], com_g[i, :2])
+    return Support(feet, T, corners_g.reshape(N, F, 4, 3), contact, g, com_g, margin, polys)
+
+
+def zmp_cart_table(t_s: Array, com: Array, g: float = G_MM_S2) -> Array:
+    """Cart-table ZMP ``p = c − (z_c / g) c̈`` (Kajita et al. 2003) of a sampled centre-of-mass
+    trajectory in an inertial frame with z up: ``t_s (K,)``, ``com (K, 3)`` mm → ``(K, 3)`` mm
+    (z = 0, on the ground). ``c̈`` by second-order finite differences (``numpy.gradient`` twice);
+    fewer than 3 samples: ``c̈ = 0``."""
+    c = np.asarray(com, dtype=np.float64)
+    out = np.zeros_like(c)
+    if len(c) >= 3:
+        acc = np.gradient(np.gradient(c[:, :2], t_s, axis=0), t_s, axis=0)
+    else:
+        acc = np.zeros((len(c), 2))
+    out[:, :2] = c[:, :2] - (c[:, 2:3] / g) * acc
+    return out
+
+
+def trajectory_zmp(tree: TreeKinematics, t_s: Array, q_deg: Array, com_world: Array, sup: Support) -> Array:
+    """ZMP ``(K, 3)`` of a sampled motion, in each sample's ground frame (:class:`Support`).
+
+    The robot's world frame moves with its torso, so the centre of mass is first expressed in a
+    frame fixed to each sole (inertial while that sole is planted): at sample k the sole of
+    ``sup.ground_foot[k]``, with its neighbours in the same sole's frame at their own times.
+    """
+    feet = sup.feet
+    W = tree.world_poses(feet, np.radians(np.asarray(q_deg, dtype=np.float64)))
+    K = len(t_s)
+    out = np.zeros((K, 3))
+    for f_idx, f in enumerate(feet):
+        sel = sup.ground_foot == f_idx
+        if not sel.any():
+            continue
+        T = W[f]  # (K, 4, 4) sole frames in the world
+        Ts = np.zeros_like(T)  # re-axed: x = forward (z_F), y = left (x_F), z = up (y_F)
+        Ts[:, :3, 0], Ts[:, :3, 1], Ts[:, :3, 2] = T[:, :3, 2], T[:, :3, 0], T[:, :3, 1]
+        Ts[:, :3, 3], Ts[:, 3, 3] = T[:, :3, 3], 1.0
+        Ti = invert(Ts)
+        c = np.einsum("kij,kj->ki", Ti[:, :3, :3], com_world) + Ti[:, :3, 3]
+        p = zmp_cart_table(t_s, c)  # in the sole frame
+        # into each sample's ground frame: world ← sole at k, then ground ← world
+        pw = np.einsum("kij,kj->ki", Ts[:, :3, :3], p) + Ts[:, :3, 3]
+        Gi = invert(sup.T_world_ground)
+        pg = np.einsum("kij,kj->ki", Gi[:, :3, :3], pw) + Gi[:, :3, 3]
+        out[sel] = pg[sel]
+    return out

@@ -1,0 +1,282 @@
+"""Centre of mass of the whole body and of each link, batch-first (pure numpy).
+
+The whole-body centre of mass is computed by one backward pass over the part tree: for each part
+``i`` the mass-weighted sum of the centres below it, in its own frame,
+
+    S_i = m_i c_i + Σ_children ( M_c t_c + R_c J_c(θ_c) S_c ),
+
+where ``(R_c, t_c)`` is the child's constant ``T`` and ``J_c`` its joint rotation; the root's
+``S`` over the total mass is the centre of mass. Each joint costs one planar rotation of a
+3-vector (no 4×4 products); constant subtrees fold to constants; signed-permutation rotations
+(every constant rotation but the hip-yaw blocks of the Premium type A) cost nothing beyond sign
+changes. Poses are processed in chunks so the work stays in cache.
+
+Angles: degrees at the interface (``q_deg (..., n)`` in ``robot.motor_ids`` order); millimetres
+and grams throughout.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..errors import ModelError
+from ..model import mass as massmod
+from ..model.robot import Robot
+from .transforms import Array, SinCosWorkspace, invert, sincos_into
+from .tree import TreeKinematics
+
+CHUNK = 8192
+_PLANES = ((1, 2), (2, 0), (0, 1))
+
+
+@dataclass
+class _Val:
+    """A symbolic component at compile time: ``sign · register + const`` (register None = 0)."""
+
+    reg: int | None = None
+    sign: float = 1.0
+    const: float = 0.0
+
+
+class _Program:
+    """Straight-line numpy operations over a register file, built once per model.
+
+    Operands are registers (``("r", k)``), cosine/sine rows of a joint (``("c", j)``, ``("s", j)``)
+    or Python floats. Ops: ``mul`` (out = a·b), ``iadd``/``isub`` (out ±= a), ``addc`` (out += k).
+    """
+
+    def __init__(self) -> None:
+        self.ops: list[tuple] = []
+        self.free: list[int] = []
+        self.nreg = 0
+
+    def alloc(self) -> int:
+        if self.free:
+            return self.free.pop()
+        self.nreg += 1
+        return self.nreg - 1
+
+    def release(self, v: _Val) -> None:
+        if v.reg is not None:
+            self.free.append(v.reg)
+
+    def materialise(self, v: _Val) -> _Val:
+        """Fold the constant into the register (value = sign · reg)."""
+        if v.reg is not None and v.const != 0.0:
+            self.ops.append(("addc", v.reg, v.sign * v.const))
+            v = _Val(v.reg, v.sign, 0.0)
+        return v
+
+    def scaled(self, v: _Val, row: tuple[str, int], k: float = 1.0) -> _Val:
+        """``k · row · v`` for a materialised or constant ``v``, in a new register."""
+        out = self.alloc()
+        if v.reg is None:
+            self.ops.append(("mul", out, row, k * v.const))
+            return _Val(out, 1.0, 0.0)
+        self.ops.append(("mul", out, row, ("r", v.reg)))
+        if k != 1.0 and k != -1.0:
+            self.ops.append(("mul", out, ("r", out), abs(k)))
+        return _Val(out, v.sign * (1.0 if k >= 0 else -1.0), 0.0)
+
+    def add_into(self, acc: _Val, v: _Val, k: float = 1.0) -> _Val:
+        """``acc + k · v`` (consumes both)."""
+        const = acc.const + k * v.const
+        if v.reg is None:
+            return _Val(acc.reg, acc.sign, const)
+        if acc.reg is None:
+            if abs(k) == 1.0:
+                return _Val(v.reg, v.sign * k, const)
+            self.ops.append(("mul", v.reg, ("r", v.reg), k))
+            return _Val(v.reg, v.sign, const)
+        coef = k * v.sign * acc.sign  # acc.reg += coef · v.reg keeps acc's sign
+        if coef == 1.0:
+            self.ops.append(("iadd", acc.reg, ("r", v.reg)))
+        elif coef == -1.0:
+            self.ops.append(("isub", acc.reg, ("r", v.reg)))
+        else:
+            self.ops.append(("mul", v.reg, ("r", v.reg), coef))
+            self.ops.append(("iadd", acc.reg, ("r", v.reg)))
+        self.free.append(v.reg)
+        return _Val(acc.reg, acc.sign, const)
+
+    def run(self, c: np.ndarray, s: np.ndarray, regs: np.ndarray) -> None:
+        rows = {"c": c, "s": s, "r": regs}
+        for op in self.ops:
+            kind, out = op[0], regs[op[1]]
+            a = op[2]
+            a = rows[a[0]][a[1]] if isinstance(a, tuple) else a
+            if kind == "mul":
+                b = op[3]
+                b = rows[b[0]][b[1]] if isinstance(b, tuple) else b
+                np.multiply(a, b, out=out)
+            elif kind == "iadd":
+                out += a
+            elif kind == "isub":
+                out -= a
+            else:  # addc
+                out += a
+
+
+@dataclass(frozen=True)
+class _Node:
+    index: int
+    parent: int
+    R: np.ndarray  # (3, 3) of the part's T
+    t: np.ndarray  # (3,)
+    joint: int  # column of q, or -1
+    plane: tuple[int, int]
+    sign: float
+    m_c: np.ndarray  # (3,) own mass × own centre (part frame)
+    subtree_mass: float
+
+
+class MassKinematics:
+    """The mass model of a :class:`Robot` compiled for fast whole-body centres of mass."""
+
+    def __init__(self, robot: Robot, tree: TreeKinematics | None = None) -> None:
+        self.robot = robot
+        self.tree = tree or TreeKinematics(robot)
+        parts = [p for p, _, _ in robot.iter_parts()]
+        tp = self.tree.parts
+        n = len(tp)
+        sub = np.zeros(n)
+        own = np.zeros((n, 3))
+        for i, p in enumerate(parts):
+            if p.mass_g:
+                sub[i] = p.mass_g
+                own[i] = p.mass_g * np.asarray(p.com_mm or (0.0, 0.0, 0.0))
+        for i in range(n - 1, -1, -1):
+            if tp[i].parent >= 0:
+                sub[tp[i].parent] += sub[i]
+        self.total_mass_g = float(sum(sub[i] for i in range(n) if tp[i].parent < 0))
+        self.nodes = tuple(
+            _Node(
+                i,
+                tp[i].parent,
+                tp[i].T[:3, :3].copy(),
+                tp[i].T[:3, 3].copy(),
+                tp[i].joint,
+                _PLANES[tp[i].axis],
+                tp[i].sign,
+                own[i],
+                float(sub[i]),
+            )
+            for i in range(n)
+            if sub[i] > 0
+        )
+        self.links = massmod.links(robot)
+        self._joints = sorted({nd.joint for nd in self.nodes if nd.joint >= 0})
+        self._prog, self._total = self._compile()
+
+    # -- whole body ------------------------------------------------------------------------------
+    def _compile(self) -> tuple[_Program, list[_Val]]:
+        """The backward pass as a :class:`_Program`; returns it and the world-frame result."""
+        prog = _Program()
+        row = {j: k for k, j in enumerate(self._joints)}
+        S: dict[int, list[_Val]] = {}
+        total = [_Val(), _Val(), _Val()]
+        for nd in reversed(self.nodes):
+            v = S.pop(nd.index, [_Val(), _Val(), _Val()])
+            v = [_Val(x.reg, x.sign, x.const + float(nd.m_c[k])) for k, x in enumerate(v)]
+            if nd.joint >= 0:
+                i, j = nd.plane
+                cj, sj, sg = ("c", row[nd.joint]), ("s", row[nd.joint]), nd.sign
+                u, w = prog.materialise(v[i]), prog.materialise(v[j])
+                # u' = c u − σ s w,  w' = σ s u + c w
+                nu = prog.add_into(prog.scaled(u, cj), prog.scaled(w, sj), -sg)
+                nw = prog.add_into(prog.scaled(w, cj), prog.scaled(u, sj), sg)
+                prog.release(u)
+                prog.release(w)
+                v[i], v[j] = nu, nw
+            out = []
+            for r in range(3):
+                acc = _Val(const=nd.subtree_mass * float(nd.t[r]))
+                for k in range(3):
+                    coef = float(nd.R[r, k])
+                    if coef != 0.0:
+                        x = v[k]
+                        if x.reg is not None and sum(1 for rr in range(3) if nd.R[rr, k] != 0.0) > 1:
+                            y = prog.alloc()  # this component feeds two rows: copy it
+                            prog.ops.append(("mul", y, ("r", x.reg), x.sign))
+                            x = _Val(y, 1.0, x.const)
+                        acc = prog.add_into(acc, x, coef)
+                out.append(acc)
+            for k in range(3):
+                if v[k].reg is not None and sum(1 for rr in range(3) if nd.R[rr, k] != 0.0) > 1:
+                    prog.release(v[k])
+            target = total if nd.parent < 0 else S.setdefault(nd.parent, [_Val(), _Val(), _Val()])
+            for k in range(3):
+                target[k] = prog.add_into(target[k], out[k])
+        return prog, total
+
+    def _chunk(self, q_deg: Array) -> Array:
+        """``(N, n)`` degrees → ``(N, 3)`` mass-weighted sum Σ m p in the world frame."""
+        N = q_deg.shape[0]
+        th = np.multiply(q_deg[:, self._joints].T, np.pi / 360.0)  # half angles, (J, N)
+        t = np.tan(th, out=th)
+        d = np.multiply(t, t)
+        d += 1.0
+        r2 = np.divide(2.0, d, out=d)  # 2 / (1 + t²)
+        s = np.multiply(t, r2, out=t)  # sin = 2t / (1 + t²)
+        c = np.subtract(r2, 1.0, out=r2)  # cos = (1 − t²) / (1 + t²)
+        regs = np.empty((max(1, self._prog.nreg), N))
+        self._prog.run(c, s, regs)
+        res = np.empty((N, 3))
+        for k, v in enumerate(self._total):
+            if v.reg is None:
+                res[:, k] = v.const
+            else:
+                np.multiply(regs[v.reg], v.sign, out=res[:, k])
+                if v.const:
+                    res[:, k] += v.const
+        return res
+
+    def com_world(self, q_deg: Array) -> Array:
+        """Whole-body centre of mass in the world (``.rbt`` root) frame: ``(..., n)`` → ``(..., 3)``."""
+        if self.total_mass_g <= 0:
+            raise ModelError(f"the model {self.robot.name!r} has no masses (see docs/mass.md)")
+        q = np.asarray(q_deg, dtype=np.float64)
+        batch = q.shape[:-1]
+        flat = q.reshape(-1, q.shape[-1])
+        out = np.empty((flat.shape[0], 3))
+        for a in range(0, flat.shape[0], CHUNK):
+            out[a : a + CHUNK] = self._chunk(flat[a : a + CHUNK])
+        out /= self.total_mass_g
+        return out.reshape(batch + (3,))
+
+    def com(self, q_deg: Array, relative_to: str = "world") -> Array:
+        """Whole-body centre of mass in a named frame: ``(..., n)`` → ``(..., 3)`` mm."""
+        c = self.com_world(q_deg)
+        if relative_to == "world":
+            return c
+        T = self.tree.world_poses([relative_to], np.radians(np.asarray(q_deg, dtype=np.float64)))[relative_to]
+        return to_frame(T, c)
+
+    # -- per link --------------------------------------------------------------------------------
+    def link_centres(self, q_deg: Array, relative_to: str = "world") -> dict[str, tuple[float, Array]]:
+        """``{link: (mass g, centre (..., 3) mm in relative_to)}`` for every link with a mass."""
+        q_rad = np.radians(np.asarray(q_deg, dtype=np.float64))
+        flat = massmod._flat(self.robot)
+        heads = {}
+        for ln in self.links:
+            m, c = massmod.link_mass(self.robot, ln, flat)
+            if c is not None:
+                heads[ln.name] = (ln.head, m, c)
+        poses = self.tree.part_poses(q_rad, {h for h, _, _ in heads.values()})
+        T_ref = None
+        if relative_to != "world":
+            T_ref = invert(self.tree.world_poses([relative_to], q_rad)[relative_to])
+        out = {}
+        for name, (h, m, c) in heads.items():
+            T = poses[h] if T_ref is None else T_ref @ poses[h]
+            out[name] = (m, np.einsum("...ij,j->...i", T[..., :3, :3], c) + T[..., :3, 3])
+        return out
+
+
+def to_frame(T_world_frame: Array, p_world: Array) -> Array:
+    """Points ``(..., 3)`` in the world frame → in the frame whose world pose is ``(..., 4, 4)``."""
+    R = T_world_frame[..., :3, :3]
+    d = p_world - T_world_frame[..., :3, 3]
+    return np.einsum("...ji,...j->...i", R, d)
