@@ -29,6 +29,7 @@ test: $(BIN)/bioloidctl
 
 bench: $(BIN)/bioloidctl
 	$(BIN)/python benchmarks/fk.py
+	$(BIN)/python benchmarks/com.py
 
 clean:
 	rm -rf $(VENV) build dist .pytest_cache .ruff_cache

@@ -19,10 +19,12 @@ from .common import InfoFormat, emit_json, handle_errors, stdout_console
 def info_command(
     model: Optional[Path] = opt.ModelOpt,
     limits: Optional[Path] = opt.LimitsOpt,
+    masses: Optional[Path] = opt.MassesOpt,
     fmt: InfoFormat = typer.Option(InfoFormat.table, "--format", help="Output format."),
 ) -> None:
-    """Show a model: name, motors (init, axis, limits), mirror pairs, lengths, frames, part count."""
-    robot = opt.load_model(model, limits)
+    """Show a model: name, motors (init, axis, limits), mirror pairs, lengths, frames, part count,
+    total mass and the links' masses and centres of mass (in each link's joint frame)."""
+    robot = opt.load_model(model, limits, masses)
     d = describe(robot, kinematics.tree_of(robot).named_frames())
     if fmt is InfoFormat.json:
         emit_json(d)
@@ -49,6 +51,22 @@ def info_command(
     if d["lengths_mm"]:
         con.print("lengths (mm): " + ", ".join(f"{k}={v:g}" for k, v in d["lengths_mm"].items()))
     con.print("frames: " + ", ".join(d["frames"]) + ", j<id>, part:<k>, world")
+    massive = [ln for ln in d["links"] if ln["mass_g"] > 0]
+    if not massive:
+        con.print("mass: none given (see docs/mass.md)")
+        return
+    con.print(f"mass: {d['mass_g']:.1f} g in {len(massive)} links")
+    t = Table(show_edge=False, header_style="bold")
+    for c in ("link", "id", "mass g", "com x", "com y", "com z"):
+        t.add_column(c, justify="left" if c == "link" else "right")
+    for ln in massive:
+        t.add_row(
+            ln["link"],
+            "" if ln["motor_id"] is None else str(ln["motor_id"]),
+            f"{ln['mass_g']:.1f}",
+            *[f"{v:.2f}".replace("-0.00", "0.00") for v in ln["com_mm"]],
+        )
+    con.print(t)
 
 
 @handle_errors

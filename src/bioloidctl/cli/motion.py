@@ -13,6 +13,7 @@ import typer
 from .. import kinematics
 from ..ax12 import deg_from_position
 from ..errors import JointLimitError, UsageError
+from ..kinematics import balance
 from ..motion import check as checkmod
 from ..motion import mtn, playback
 from . import options as opt
@@ -115,13 +116,16 @@ def validate_cmd(
     fmt: InfoFormat = typer.Option(InfoFormat.table, "--format", help="Output format."),
 ) -> None:
     """Joint-limit violations (page, step, id, excess°), broken or endless page links, disabled ids
-    that move, pages over 7 steps, step times outside 0.072…2.04 s. Exit 1 when anything is found."""
+    that move, pages over 7 steps, step times outside 0.072…2.04 s, key frames that are statically
+    unbalanced (kind balance: the CoM outside the support polygon, margin_mm ≤ 0). Exit 1 when
+    anything is found."""
     robot = opt.load_model(model, limits)
     m = mtn.load(path)
     lim = robot.limits_deg()
     found = checkmod.check(
         m, list(robot.motor_ids), {mid: (lim[j, 0], lim[j, 1]) for j, mid in enumerate(robot.motor_ids)}
     )
+    found += checkmod.balance_findings(m, robot)
     if fmt is InfoFormat.json:
         emit_json({"file": str(path), "ok": not found, "normalised": list(m.normalised), "violations": found})
     else:
@@ -160,7 +164,10 @@ def fk_cmd(
     fmt: Format = typer.Option(Format.jsonl, "--format", help="jsonl (default), json, csv or table."),
 ) -> None:
     """Frame trajectories over a page (and its linked pages), sampled at --rate with the
-    controller's step interpolation (trapezoid, ramps = inertial force × 8 ms; see docs)."""
+    controller's step interpolation (trapezoid, ramps = inertial force × 8 ms; see docs), with
+    the centre of mass (com_mm), the cart-table ZMP (zmp_mm) in each sample's ground frame, their
+    margins to the support polygon (margin_mm, zmp_margin_mm; > 0 inside) and the feet in contact.
+    --plot also draws the CoM and ZMP over the support polygons."""
     if rate <= 0 or rate > 10_000:
         raise UsageError(f"--rate {rate} must be in (0, 10000]")
     robot = opt.load_model(model, limits)
@@ -176,6 +183,9 @@ def fk_cmd(
     names = parse_list(frames) or ["r_foot", "l_foot"]
     corner_names = [f"{s}_foot_p{i}" for s in ("r", "l") for i in range(1, 5)]
     res = kinematics.fk(robot, q, names, relative_to if relative_to else None)
+    bal = None
+    if kinematics.mass_of(robot).total_mass_g > 0 and balance.feet_of(kinematics.tree_of(robot)):
+        bal = balance.trajectory(kinematics.tree_of(robot), kinematics.mass_of(robot), t, q)
     if plot:
         in_r = kinematics.fk(robot, q, corner_names, "r_foot")
         in_l = kinematics.fk(robot, q, corner_names, "l_foot")
@@ -187,21 +197,28 @@ def fk_cmd(
             {n: in_r[n][1][:, :3, 3] for n in corner_names},
             {n: in_l[n][1][:, :3, 3] for n in corner_names},
             f"{path.name} page {page}",
+            bal,
         )
     pry = {n: np.degrees(kinematics.matrix_to_pry(res[n][1])) for n in names}
     if fmt is Format.csv:
         rows = []
+        extra = ["com_x_mm", "com_y_mm", "com_z_mm", "zmp_x_mm", "zmp_y_mm", "margin_mm", "zmp_margin_mm"]
         for k in range(len(t)):
+            more = []
+            if bal is not None:
+                more = [*bal.com[k], *bal.zmp[k, :2], bal.margin_mm[k], bal.zmp_margin_mm[k]]
+                more = ["" if isinstance(v, float) and np.isnan(v) else v for v in more]
             for n in names:
                 T = res[n][1][k]
-                rows.append([t[k], pg[k], st[k], n, res[n][0], *T[:3, 3], *pry[n][k]])
+                rows.append([t[k], pg[k], st[k], n, res[n][0], *T[:3, 3], *pry[n][k], *more])
         emit_csv(
-            ["t_s", "page", "step", "frame", "relative_to", "x_mm", "y_mm", "z_mm", "pitch_deg", "roll_deg", "yaw_deg"],
+            ["t_s", "page", "step", "frame", "relative_to", "x_mm", "y_mm", "z_mm", "pitch_deg", "roll_deg", "yaw_deg"]
+            + (extra if bal is not None else []),
             rows,
         )
         return
-    recs = (
-        {
+    def record(k: int) -> dict[str, Any]:
+        rec: dict[str, Any] = {
             "t_s": float(t[k]),
             "page": int(pg[k]),
             "step": int(st[k]),
@@ -209,8 +226,20 @@ def fk_cmd(
                 n: {"relative_to": res[n][0], "position_mm": res[n][1][k, :3, 3], "pry_deg": pry[n][k]} for n in names
             },
         }
-        for k in range(len(t))
-    )
+        if bal is not None:
+            m, zm = bal.margin_mm[k], bal.zmp_margin_mm[k]
+            rec.update(
+                {
+                    "com_mm": bal.com[k],
+                    "zmp_mm": bal.zmp[k],
+                    "margin_mm": None if np.isnan(m) else float(m),
+                    "zmp_margin_mm": None if np.isnan(zm) else float(zm),
+                    "support": bal.support.feet_in_contact(k),
+                }
+            )
+        return rec
+
+    recs = (record(k) for k in range(len(t)))
     if fmt is Format.json:
         emit_json(list(recs))
     elif fmt is Format.jsonl:

@@ -206,31 +206,58 @@ def zmp_cart_table(t_s: Array, com: Array, g: float = G_MM_S2) -> Array:
     return out
 
 
-def trajectory_zmp(tree: TreeKinematics, t_s: Array, q_deg: Array, com_world: Array, sup: Support) -> Array:
-    """ZMP ``(K, 3)`` of a sampled motion, in each sample's ground frame (:class:`Support`).
-
-    The robot's world frame moves with its torso, so the centre of mass is first expressed in a
-    frame fixed to each sole (inertial while that sole is planted): at sample k the sole of
-    ``sup.ground_foot[k]``, with its neighbours in the same sole's frame at their own times.
+def root_motion(tree: TreeKinematics, q_deg: Array, sup: Support) -> Array:
+    """``T_ground0_world (K, 4, 4)``: the robot's world (torso-fixed) frame in an inertial frame,
+    the ground frame of the first sample, assuming the sole of ``sup.ground_foot[k]`` is planted
+    at each sample. When the support passes to the other sole, that sole's pose at that instant
+    (from the kinematics) carries the chain on, so the frame stays continuous while both are down.
     """
     feet = sup.feet
-    W = tree.world_poses(feet, np.radians(np.asarray(q_deg, dtype=np.float64)))
-    K = len(t_s)
-    out = np.zeros((K, 3))
-    for f_idx, f in enumerate(feet):
-        sel = sup.ground_foot == f_idx
-        if not sel.any():
-            continue
-        T = W[f]  # (K, 4, 4) sole frames in the world
-        Ts = np.zeros_like(T)  # re-axed: x = forward (z_F), y = left (x_F), z = up (y_F)
-        Ts[:, :3, 0], Ts[:, :3, 1], Ts[:, :3, 2] = T[:, :3, 2], T[:, :3, 0], T[:, :3, 1]
-        Ts[:, :3, 3], Ts[:, 3, 3] = T[:, :3, 3], 1.0
-        Ti = invert(Ts)
-        c = np.einsum("kij,kj->ki", Ti[:, :3, :3], com_world) + Ti[:, :3, 3]
-        p = zmp_cart_table(t_s, c)  # in the sole frame
-        # into each sample's ground frame: world ← sole at k, then ground ← world
-        pw = np.einsum("kij,kj->ki", Ts[:, :3, :3], p) + Ts[:, :3, 3]
-        Gi = invert(sup.T_world_ground)
-        pg = np.einsum("kij,kj->ki", Gi[:, :3, :3], pw) + Gi[:, :3, 3]
-        out[sel] = pg[sel]
+    W = tree.world_poses(feet, np.radians(np.atleast_2d(np.asarray(q_deg, dtype=np.float64))))
+    K = len(sup.ground_foot)
+    out = np.empty((K, 4, 4))
+    g0 = int(sup.ground_foot[0])
+    T_I_foot = invert(sup.T_world_ground[0]) @ W[feet[g0]][0]  # the first support sole in I
+    cur = g0
+    for k in range(K):
+        g = int(sup.ground_foot[k])
+        if g != cur:  # hand over: the new sole's pose in I at this instant
+            T_I_foot = T_I_foot @ invert(W[feet[cur]][k]) @ W[feet[g]][k]
+            cur = g
+        out[k] = T_I_foot @ invert(W[feet[cur]][k])
     return out
+
+
+def _apply(T: Array, p: Array) -> Array:
+    return np.einsum("...ij,...j->...i", T[..., :3, :3], p) + T[..., :3, 3]
+
+
+@dataclass
+class TrajectoryBalance:
+    """Balance along a sampled motion, in one inertial ground frame (the first sample's, carried
+    by the stance soles: :func:`root_motion`): ``com`` and ``zmp`` ``(K, 3)`` mm, ``polygons``
+    per sample; ``margin_mm`` (the CoM's static margin) and ``zmp_margin_mm`` ``(K,)``;
+    ``T_ground_world`` ``(K, 4, 4)`` (the root motion); ``support`` the per-sample analysis."""
+
+    com: Array
+    zmp: Array
+    polygons: list[Array]
+    margin_mm: Array
+    zmp_margin_mm: Array
+    T_ground_world: Array
+    support: Support
+
+
+def trajectory(tree: TreeKinematics, mass, t_s: Array, q_deg: Array, tol_mm: float = 2.0) -> TrajectoryBalance:
+    """Centre of mass, cart-table ZMP and margins of ``K`` samples ``q_deg (K, n)`` at times
+    ``t_s (K,)``; ``mass`` is the model's :class:`~bioloidctl.kinematics.mass.MassKinematics`."""
+    cw = mass.com_world(q_deg)
+    sup = support(tree, q_deg, cw, tol_mm)
+    T_I_w = root_motion(tree, q_deg, sup)
+    com = _apply(T_I_w, cw)
+    zmp = zmp_cart_table(t_s, com)
+    T_I_g = T_I_w @ sup.T_world_ground
+    polys = [_apply(T_I_g[k], p) if len(p) else p for k, p in enumerate(sup.polygons)]
+    z_g = _apply(invert(T_I_g), zmp)  # the ZMP in each sample's own ground frame
+    zm = np.array([signed_margin(p[:, :2], z[:2]) if len(p) else np.nan for p, z in zip(sup.polygons, z_g)])
+    return TrajectoryBalance(com, zmp, polys, sup.margin_mm, zm, T_I_w, sup)

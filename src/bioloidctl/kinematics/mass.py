@@ -101,22 +101,46 @@ class _Program:
         self.free.append(v.reg)
         return _Val(acc.reg, acc.sign, const)
 
-    def run(self, c: np.ndarray, s: np.ndarray, regs: np.ndarray) -> None:
+    def bind(self, half: np.ndarray, regs: np.ndarray) -> list[tuple]:
+        """The ops as ``(ufunc, a, b, out)`` on these buffers: ``half`` ``(J, N)`` half joint
+        angles (rad), ``regs`` ``(nreg, N)``. Running the list is one ufunc call an op."""
+        N = half.shape[1]
+        c, s, d = np.empty((1, N)), np.empty((1, N)), np.empty(N)
         rows = {"c": c, "s": s, "r": regs}
+
+        def operand(x):
+            return rows[x[0]][x[1]] if isinstance(x, tuple) else x
+
+        out: list[tuple] = []
         for op in self.ops:
-            kind, out = op[0], regs[op[1]]
-            a = op[2]
-            a = rows[a[0]][a[1]] if isinstance(a, tuple) else a
-            if kind == "mul":
-                b = op[3]
-                b = rows[b[0]][b[1]] if isinstance(b, tuple) else b
-                np.multiply(a, b, out=out)
+            kind = op[0]
+            if kind == "sincos":  # tan half-angle: sin = 2t/(1+t²), cos = (1−t²)/(1+t²)
+                t = s[0]
+                out += [
+                    (np.tan, half[op[2]], None, t),
+                    (np.multiply, t, t, d),
+                    (np.add, d, 1.0, d),
+                    (np.divide, 2.0, d, c[0]),
+                    (np.multiply, t, c[0], t),
+                    (np.subtract, c[0], 1.0, c[0]),
+                ]
+            elif kind == "mul":
+                out.append((np.multiply, operand(op[2]), operand(op[3]), regs[op[1]]))
             elif kind == "iadd":
-                out += a
+                out.append((np.add, regs[op[1]], operand(op[2]), regs[op[1]]))
             elif kind == "isub":
-                out -= a
+                out.append((np.subtract, regs[op[1]], operand(op[2]), regs[op[1]]))
             else:  # addc
-                out += a
+                out.append((np.add, regs[op[1]], op[2], regs[op[1]]))
+        return out
+
+
+def _execute(bound: list[tuple]) -> None:
+    for f, a, b, out in bound:
+        if b is None:
+            f(a, out=out)
+        else:
+            f(a, b, out=out)
 
 
 @dataclass(frozen=True)
@@ -169,6 +193,7 @@ class MassKinematics:
         self.links = massmod.links(robot)
         self._joints = sorted({nd.joint for nd in self.nodes if nd.joint >= 0})
         self._prog, self._total = self._compile()
+        self._bindings: dict[int, tuple] = {}
 
     # -- whole body ------------------------------------------------------------------------------
     def _compile(self) -> tuple[_Program, list[_Val]]:
@@ -182,7 +207,8 @@ class MassKinematics:
             v = [_Val(x.reg, x.sign, x.const + float(nd.m_c[k])) for k, x in enumerate(v)]
             if nd.joint >= 0:
                 i, j = nd.plane
-                cj, sj, sg = ("c", row[nd.joint]), ("s", row[nd.joint]), nd.sign
+                prog.ops.append(("sincos", 0, row[nd.joint]))  # into the c and s rows, just before use
+                cj, sj, sg = ("c", 0), ("s", 0), nd.sign
                 u, w = prog.materialise(v[i]), prog.materialise(v[j])
                 # u' = c u − σ s w,  w' = σ s u + c w
                 nu = prog.add_into(prog.scaled(u, cj), prog.scaled(w, sj), -sg)
@@ -211,27 +237,15 @@ class MassKinematics:
                 target[k] = prog.add_into(target[k], out[k])
         return prog, total
 
-    def _chunk(self, q_deg: Array) -> Array:
-        """``(N, n)`` degrees → ``(N, 3)`` mass-weighted sum Σ m p in the world frame."""
-        N = q_deg.shape[0]
-        th = np.multiply(q_deg[:, self._joints].T, np.pi / 360.0)  # half angles, (J, N)
-        t = np.tan(th, out=th)
-        d = np.multiply(t, t)
-        d += 1.0
-        r2 = np.divide(2.0, d, out=d)  # 2 / (1 + t²)
-        s = np.multiply(t, r2, out=t)  # sin = 2t / (1 + t²)
-        c = np.subtract(r2, 1.0, out=r2)  # cos = (1 − t²) / (1 + t²)
-        regs = np.empty((max(1, self._prog.nreg), N))
-        self._prog.run(c, s, regs)
-        res = np.empty((N, 3))
-        for k, v in enumerate(self._total):
-            if v.reg is None:
-                res[:, k] = v.const
-            else:
-                np.multiply(regs[v.reg], v.sign, out=res[:, k])
-                if v.const:
-                    res[:, k] += v.const
-        return res
+    def _bound(self, N: int) -> tuple[Array, Array, list[tuple]]:
+        """Buffers and bound program for chunks of ``N`` poses (a few sizes kept; not thread-safe)."""
+        hit = self._bindings.get(N)
+        if hit is None:
+            if len(self._bindings) >= 8:
+                self._bindings.pop(next(iter(self._bindings)))
+            half, regs = np.empty((len(self._joints), N)), np.empty((max(1, self._prog.nreg), N))
+            hit = self._bindings[N] = (half, regs, self._prog.bind(half, regs))
+        return hit
 
     def com_world(self, q_deg: Array) -> Array:
         """Whole-body centre of mass in the world (``.rbt`` root) frame: ``(..., n)`` → ``(..., 3)``."""
@@ -240,9 +254,21 @@ class MassKinematics:
         q = np.asarray(q_deg, dtype=np.float64)
         batch = q.shape[:-1]
         flat = q.reshape(-1, q.shape[-1])
-        out = np.empty((flat.shape[0], 3))
-        for a in range(0, flat.shape[0], CHUNK):
-            out[a : a + CHUNK] = self._chunk(flat[a : a + CHUNK])
+        total = flat.shape[0]
+        out = np.empty((total, 3))
+        for a in range(0, total, CHUNK):
+            qc = flat[a : a + CHUNK]
+            half, regs, ops = self._bound(qc.shape[0])
+            np.multiply(qc[:, self._joints].T, np.pi / 360.0, out=half)
+            _execute(ops)
+            res = out[a : a + qc.shape[0]]
+            for k, v in enumerate(self._total):
+                if v.reg is None:
+                    res[:, k] = v.const
+                else:
+                    np.multiply(regs[v.reg], v.sign, out=res[:, k])
+                    if v.const:
+                        res[:, k] += v.const
         out /= self.total_mass_g
         return out.reshape(batch + (3,))
 

@@ -4,12 +4,14 @@ from __future__ import annotations
 
 from typing import Any
 
+from .mass import mass_table, total_mass_g
 from .pose import deg_from_position
 from .robot import Robot
 
 
 def describe(robot: Robot, frames: list[str]) -> dict[str, Any]:
-    """Name, motors (with init and limits), mirror pairs, IK module, lengths, frames, part count."""
+    """Name, motors (with init and limits), mirror pairs, IK module, lengths, frames, part count,
+    total mass and the mass table of the links (grams, centre of mass in the link's head frame)."""
     lim = robot.limits_deg()
     motors = []
     for i, mid in enumerate(robot.motor_ids):
@@ -35,4 +37,6 @@ def describe(robot: Robot, frames: list[str]) -> dict[str, Any]:
         "lengths_mm": dict(robot.lengths),
         "frames": frames,
         "part_count": sum(1 for _ in robot.iter_parts()),
+        "mass_g": round(total_mass_g(robot), 6),
+        "links": mass_table(robot),
     }

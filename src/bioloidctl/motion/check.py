@@ -91,3 +91,37 @@ def check(m: Motion, ids: list[int], limits_deg: dict[int, tuple[float, float]])
         if moving:
             out.append({"kind": "disabled_moves", "id": mid, "pages": moving})
     return out
+
+
+def balance_findings(m: Motion, robot) -> list[dict[str, Any]]:
+    """``balance`` findings: every key frame (page, step) whose centre of mass lies outside its
+    support polygon (static margin ≤ 0, ``margin_mm``; ``null`` when no foot is on the ground).
+    Nothing when the model has no masses or no feet."""
+    from .. import kinematics
+    from ..kinematics import balance
+
+    tree, mk = kinematics.tree_of(robot), kinematics.mass_of(robot)
+    if mk.total_mass_g <= 0 or not balance.feet_of(tree):
+        return []
+    keys = [(p, k) for p in m.pages for k in range(len(p.steps))]
+    if not keys:
+        return []
+    cols = [i if i < len(m.enable) else 0 for i in robot.motor_ids]
+    pos = np.array([[p.steps[k].positions[c] for c in cols] for p, k in keys], dtype=float)
+    q = deg_from_position(pos)
+    sup = balance.support(tree, q, mk.com_world(q))
+    out = []
+    for i, (p, k) in enumerate(keys):
+        mg = sup.margin_mm[i]
+        if np.isnan(mg) or mg <= 0:
+            out.append(
+                {
+                    "kind": "balance",
+                    "page": p.number,
+                    "name": p.name.strip(),
+                    "step": k + 1,
+                    "margin_mm": None if np.isnan(mg) else round(float(mg), 3),
+                    "feet": sup.feet_in_contact(i),
+                }
+            )
+    return out

@@ -56,8 +56,12 @@ def support_polygons(C: np.ndarray, tol_mm: float = 2.0) -> list[np.ndarray]:
     return out
 
 
-def feet_plot(path, t: np.ndarray, in_r: dict[str, np.ndarray], in_l: dict[str, np.ndarray], title: str) -> None:
-    """Foot heights above the support sole, and support polygons at a few instants."""
+def feet_plot(
+    path, t: np.ndarray, in_r: dict[str, np.ndarray], in_l: dict[str, np.ndarray], title: str, bal=None
+) -> None:
+    """Foot heights above the support sole, and support polygons at a few instants; with ``bal``
+    (a :class:`~bioloidctl.kinematics.balance.TrajectoryBalance`), a third panel: the CoM's
+    ground projection and the ZMP over every sample's support polygon, and the margins."""
     try:
         import matplotlib
 
@@ -66,7 +70,10 @@ def feet_plot(path, t: np.ndarray, in_r: dict[str, np.ndarray], in_l: dict[str, 
     except ImportError:
         raise BioloidError("plots need matplotlib: pip install matplotlib") from None
     support, C, names = ground_frame(in_r, in_l)
-    fig, (a1, a2) = plt.subplots(1, 2, figsize=(11, 4.2), dpi=100)
+    if bal is None:
+        fig, (a1, a2) = plt.subplots(1, 2, figsize=(11, 4.2), dpi=100)
+    else:
+        fig, (a1, a2, a3) = plt.subplots(1, 3, figsize=(16, 4.6), dpi=100)
     for side, col in (("r", "tab:red"), ("l", "tab:blue")):
         cols = [i for i, n in enumerate(names) if n.startswith(side)]
         a1.plot(t, C[:, cols, 1].min(axis=1), color=col, label=f"{side}_foot")
@@ -88,9 +95,38 @@ def feet_plot(path, t: np.ndarray, in_r: dict[str, np.ndarray], in_l: dict[str, 
     a2.legend(fontsize=7)
     a2.grid(alpha=0.3)
     a2.set_title("support polygon")
+    if bal is not None:
+        _balance_panel(a3, bal)
     fig.suptitle(title)
     fig.tight_layout()
     buf = io.BytesIO()
     fig.savefig(buf, format="png")
     plt.close(fig)
     write_atomic(path, buf.getvalue())
+
+
+def _balance_panel(ax, bal) -> None:
+    """CoM and ZMP tracks over every sample's support polygon, in the motion's ground frame."""
+    first = True
+    for poly in bal.polygons:
+        if len(poly) == 0:
+            continue
+        q = np.vstack([poly, poly[:1]])
+        ax.plot(q[:, 0], q[:, 1], color="0.75", lw=0.6, label="support polygon (each sample)" if first else None)
+        first = False
+    ax.plot(bal.com[:, 0], bal.com[:, 1], color="tab:green", lw=1.6, label="CoM (ground projection)")
+    ax.plot(bal.zmp[:, 0], bal.zmp[:, 1], color="tab:purple", lw=1.0, alpha=0.8, label="ZMP (cart-table)")
+    ax.plot(bal.com[:1, 0], bal.com[:1, 1], "o", color="tab:green", ms=5, label="start")
+    m = bal.margin_mm[~np.isnan(bal.margin_mm)]
+    zm = bal.zmp_margin_mm[~np.isnan(bal.zmp_margin_mm)]
+    txt = []
+    if len(m):
+        txt.append(f"min CoM margin {m.min():.1f} mm")
+    if len(zm):
+        txt.append(f"min ZMP margin {zm.min():.1f} mm")
+    ax.set_title("balance: " + ", ".join(txt) if txt else "balance: no foot on the ground", fontsize=9)
+    ax.set_xlabel("x forward (mm, ground frame of the first sample)")
+    ax.set_ylabel("y left (mm)")
+    ax.set_aspect("equal", adjustable="datalim")
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=7, loc="best")
