@@ -24,7 +24,7 @@ import numpy as np
 from ..errors import ModelError
 from ..model import mass as massmod
 from ..model.robot import Robot
-from .transforms import Array, SinCosWorkspace, invert, sincos_into
+from .transforms import Array, invert
 from .tree import TreeKinematics
 
 CHUNK = 8192
