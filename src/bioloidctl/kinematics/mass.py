@@ -174,7 +174,7 @@ class MassKinematics:
         for i in range(n - 1, -1, -1):
             if tp[i].parent >= 0:
                 sub[tp[i].parent] += sub[i]
-        self.total_mass_g = float(sum(sub[i] for i in range(n) if tp[i].parent < 0))
+        self.total_mass_g = round(float(sum(sub[i] for i in range(n) if tp[i].parent < 0)), 9)
         self.nodes = tuple(
             _Node(
                 i,
@@ -224,9 +224,9 @@ class MassKinematics:
                     if coef != 0.0:
                         x = v[k]
                         if x.reg is not None and sum(1 for rr in range(3) if nd.R[rr, k] != 0.0) > 1:
-                            y = prog.alloc()  # this component feeds two rows: copy it
-                            prog.ops.append(("mul", y, ("r", x.reg), x.sign))
-                            x = _Val(y, 1.0, x.const)
+                            y = prog.alloc()  # this component feeds two rows: a scaled copy
+                            prog.ops.append(("mul", y, ("r", x.reg), x.sign * coef))
+                            x, coef = _Val(y, 1.0, x.const * coef), 1.0
                         acc = prog.add_into(acc, x, coef)
                 out.append(acc)
             for k in range(3):
