@@ -194,6 +194,7 @@ class MassKinematics:
         self._joints = sorted({nd.joint for nd in self.nodes if nd.joint >= 0})
         self._prog, self._total = self._compile()
         self._bindings: dict[int, tuple] = {}
+        self._all_joints = self._joints == list(range(len(robot.motor_ids)))
 
     # -- whole body ------------------------------------------------------------------------------
     def _compile(self) -> tuple[_Program, list[_Val]]:
@@ -259,7 +260,8 @@ class MassKinematics:
         for a in range(0, total, CHUNK):
             qc = flat[a : a + CHUNK]
             half, regs, ops = self._bound(qc.shape[0])
-            np.multiply(qc[:, self._joints].T, np.pi / 360.0, out=half)
+            cols = qc.T if self._all_joints else qc[:, self._joints].T  # (J, N), no copy when all
+            np.multiply(cols, np.pi / 360.0, out=half)
             _execute(ops)
             res = out[a : a + qc.shape[0]]
             for k, v in enumerate(self._total):
