@@ -12,11 +12,12 @@ $(BIN)/bioloidctl: pyproject.toml
 	@touch $@
 
 ## demo: set up, then show the pose of every named frame of the built-in robot at its init pose,
-## and write the posed robot as GLB and PNG into demo/
+## its centre of mass and balance, and write the posed robot as GLB and PNG into demo/
 demo: $(BIN)/bioloidctl
 	$(BIN)/bioloidctl info
 	$(BIN)/bioloidctl fk --pose init
 	$(BIN)/bioloidctl fk --pose init --frames r_foot,l_foot --format json
+	$(BIN)/bioloidctl com --pose init
 	mkdir -p demo
 	$(BIN)/bioloidctl convert -o demo/robot.glb
 	$(BIN)/bioloidctl convert -o demo/robot.png

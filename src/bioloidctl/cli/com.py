@@ -49,7 +49,7 @@ def com_command(
 
       bioloidctl com --pose init
 
-      bioloidctl com --angles "15=20,16=-20" --format json
+      bioloidctl com --pose init --angles "15=40,16=-40" --format json
 
       bioloidctl fk --pose init --format jsonl | bioloidctl com --input - --format jsonl
     """
