@@ -11,22 +11,11 @@ from ..fileio import write_atomic
 
 
 def _hull(pts: np.ndarray) -> np.ndarray:
-    """2-D convex hull (monotone chain), ``(k, 2)``."""
+    """2-D convex hull, ``(k, 2)`` (counter-clockwise)."""
+    from ..kinematics.balance import hull_2d
+
     pts = np.unique(pts, axis=0)
-    if len(pts) < 3:
-        return pts
-    pts = pts[np.lexsort((pts[:, 1], pts[:, 0]))]
-
-    def half(points):
-        h: list[np.ndarray] = []
-        for p in points:
-            while len(h) >= 2 and np.cross(h[-1] - h[-2], p - h[-2]) <= 0:
-                h.pop()
-            h.append(p)
-        return h
-
-    lower, upper = half(pts), half(pts[::-1])
-    return np.array(lower[:-1] + upper[:-1])
+    return pts[hull_2d(pts)] if len(pts) else pts
 
 
 def ground_frame(in_r: dict[str, np.ndarray], in_l: dict[str, np.ndarray], tol_mm: float = 2.0):
