@@ -44,7 +44,7 @@ def test_builtin_masses_match_the_source(robot):
 def test_every_centre_lies_inside_its_link(robot):
     from bioloidctl.model import mass
 
-    flat = mass._flat(robot)
+    flat = mass.flat_parts(robot)
     for ln in mass.links(robot):
         m, c = mass.link_mass(robot, ln, flat)
         assert c is not None and m > 0

@@ -67,7 +67,7 @@ def com_command(
         tree.frame(relative_to)  # an unknown frame fails before any work
     c_world = mk.com_world(q)
     sup = balance.support(tree, q, c_world, tolerance, ground_z)
-    com = sup.com_ground if relative_to == "ground" else mk.com(q, relative_to)
+    com = sup.com_ground if relative_to == "ground" else mk.com(q, relative_to, c_world)
     ids = robot.motor_ids
 
     def record(i: int) -> dict[str, Any]:

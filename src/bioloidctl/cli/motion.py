@@ -143,12 +143,6 @@ def validate_cmd(
         raise typer.Exit(1)
 
 
-def _angles(robot, pos: np.ndarray) -> np.ndarray:
-    """(K, 26) positions → (K, n) degrees in the model's motor order."""
-    cols = [i if i < pos.shape[1] else 0 for i in robot.motor_ids]
-    return deg_from_position(pos[:, cols])
-
-
 @motion_app.command("fk")
 @handle_errors
 def fk_cmd(
@@ -179,12 +173,12 @@ def fk_cmd(
         err_console.print(f"note: page {page}'s links loop; each page is played once", markup=False)
     segs = playback.schedule(pages)
     t, pos, pg, st = playback.sample(segs, rate)
-    q = _angles(robot, pos)
+    q = playback.model_angles(robot.motor_ids, pos)
     names = parse_list(frames) or ["r_foot", "l_foot"]
     corner_names = [f"{s}_foot_p{i}" for s in ("r", "l") for i in range(1, 5)]
     res = kinematics.fk(robot, q, names, relative_to if relative_to else None)
     bal = None
-    if kinematics.mass_of(robot).total_mass_g > 0 and balance.feet_of(kinematics.tree_of(robot)):
+    if balance.available(kinematics.tree_of(robot), kinematics.mass_of(robot)):
         bal = balance.trajectory(kinematics.tree_of(robot), kinematics.mass_of(robot), t, q)
     if plot:
         in_r = kinematics.fk(robot, q, corner_names, "r_foot")
@@ -369,7 +363,7 @@ def export_cmd(
         raise UsageError(f"page {page} has no steps", where=str(path))
     tree = tree_of(robot)
     first = np.array(next(p for p in pages if p.steps).steps[0].positions, dtype=float)
-    scene = compose(robot, tree, _angles(robot, first[None])[0], markers=mk)
+    scene = compose(robot, tree, playback.model_angles(robot.motor_ids, first[None])[0], markers=mk)
     anims = []
     start = None
     for p in pages:
@@ -377,7 +371,8 @@ def export_cmd(
             continue
         segs = playback.schedule([p], start)
         t, pos, _, _ = playback.sample(segs, rate)
-        anims.append(joint_animation(scene, tree, f"page {p.number} {p.name}".strip(), t, _angles(robot, pos)))
+        q = playback.model_angles(robot.motor_ids, pos)
+        anims.append(joint_animation(scene, tree, f"page {p.number} {p.name}".strip(), t, q))
         start = np.array(p.steps[-1].positions, dtype=float)
     gltf.write(scene, out, anims)
     emit_json({"output": str(out), "animations": [a.name for a in anims], "bytes": out.stat().st_size})

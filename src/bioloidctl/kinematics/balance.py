@@ -39,6 +39,11 @@ def feet_of(tree: TreeKinematics) -> list[str]:
     ]
 
 
+def available(tree: TreeKinematics, mass) -> bool:
+    """Whether balance can be analysed: the model has masses and feet."""
+    return mass.total_mass_g > 0 and bool(feet_of(tree))
+
+
 def side_of(foot: str) -> str:
     """``"r_foot"`` → ``"r"``."""
     return foot[: -len("_foot")].rstrip("_") or foot
@@ -48,13 +53,15 @@ def side_of(foot: str) -> str:
 class Support:
     """Balance analysis of ``N`` poses (world frame = the ``.rbt`` root).
 
-    ``feet``: foot frame names; ``T_world_ground`` ``(N, 4, 4)``; ``corners_ground`` ``(N, F, 4, 3)``;
+    ``feet``: foot frame names; ``T_world_feet`` ``(N, F, 4, 4)`` their poses; ``T_world_ground``
+    ``(N, 4, 4)``; ``corners_ground`` ``(N, F, 4, 3)``;
     ``contact`` ``(N, F, 4)`` bool; ``ground_foot`` ``(N,)`` index of the lowest sole;
     ``com_ground`` ``(N, 3)``; ``margin_mm`` ``(N,)`` (NaN without contact); ``polygons``: per pose
     the hull ``(k, 3)`` in the ground frame (counter-clockwise seen from above).
     """
 
     feet: list[str]
+    T_world_feet: Array
     T_world_ground: Array
     corners_ground: Array
     contact: np.ndarray
@@ -118,6 +125,11 @@ def signed_margin(poly: Array, p: Array) -> float:
     return -float(dist_seg)
 
 
+def _apply(T: Array, p: Array) -> Array:
+    """Points ``(..., 3)`` through transforms ``(..., 4, 4)``."""
+    return np.einsum("...ij,...j->...i", T[..., :3, :3], p) + T[..., :3, 3]
+
+
 def _unit(v: Array) -> Array:
     n = np.linalg.norm(v, axis=-1, keepdims=True)
     return v / np.where(n > 1e-12, n, 1.0)
@@ -173,9 +185,8 @@ def support(
     T = np.zeros((N, 4, 4))
     T[:, :3, 0], T[:, :3, 1], T[:, :3, 2], T[:, :3, 3], T[:, 3, 3] = x, y, normal, centre, 1.0
     Tinv = invert(T)
-    corners_g = np.einsum("nij,nkj->nki", Tinv[:, :3, :3], flatP) + Tinv[:, None, :3, 3]
-    com = np.asarray(com_world, dtype=np.float64).reshape(N, 3)
-    com_g = np.einsum("nij,nj->ni", Tinv[:, :3, :3], com) + Tinv[:, :3, 3]
+    corners_g = _apply(Tinv[:, None], flatP)
+    com_g = _apply(Tinv, np.asarray(com_world, dtype=np.float64).reshape(N, 3))
     polys: list[Array] = []
     margin = np.full(N, np.nan)
     cmask = contact.reshape(N, F * 4)
@@ -188,7 +199,7 @@ def support(
         poly = pts[idx]
         polys.append(poly)
         margin[i] = signed_margin(poly[:, :2], com_g[i, :2])
-    return Support(feet, T, corners_g.reshape(N, F, 4, 3), contact, g, com_g, margin, polys)
+    return Support(feet, T_feet, T, corners_g.reshape(N, F, 4, 3), contact, g, com_g, margin, polys)
 
 
 def zmp_cart_table(t_s: Array, com: Array, g: float = G_MM_S2) -> Array:
@@ -206,30 +217,24 @@ def zmp_cart_table(t_s: Array, com: Array, g: float = G_MM_S2) -> Array:
     return out
 
 
-def root_motion(tree: TreeKinematics, q_deg: Array, sup: Support) -> Array:
+def root_motion(sup: Support) -> Array:
     """``T_ground0_world (K, 4, 4)``: the robot's world (torso-fixed) frame in an inertial frame,
     the ground frame of the first sample, assuming the sole of ``sup.ground_foot[k]`` is planted
     at each sample. When the support passes to the other sole, that sole's pose at that instant
     (from the kinematics) carries the chain on, so the frame stays continuous while both are down.
     """
-    feet = sup.feet
-    W = tree.world_poses(feet, np.radians(np.atleast_2d(np.asarray(q_deg, dtype=np.float64))))
+    W = sup.T_world_feet
     K = len(sup.ground_foot)
     out = np.empty((K, 4, 4))
-    g0 = int(sup.ground_foot[0])
-    T_I_foot = invert(sup.T_world_ground[0]) @ W[feet[g0]][0]  # the first support sole in I
-    cur = g0
+    cur = int(sup.ground_foot[0])
+    T_I_foot = invert(sup.T_world_ground[0]) @ W[0, cur]  # the first support sole in I
     for k in range(K):
         g = int(sup.ground_foot[k])
         if g != cur:  # hand over: the new sole's pose in I at this instant
-            T_I_foot = T_I_foot @ invert(W[feet[cur]][k]) @ W[feet[g]][k]
+            T_I_foot = T_I_foot @ invert(W[k, cur]) @ W[k, g]
             cur = g
-        out[k] = T_I_foot @ invert(W[feet[cur]][k])
+        out[k] = T_I_foot @ invert(W[k, cur])
     return out
-
-
-def _apply(T: Array, p: Array) -> Array:
-    return np.einsum("...ij,...j->...i", T[..., :3, :3], p) + T[..., :3, 3]
 
 
 @dataclass
@@ -253,7 +258,7 @@ def trajectory(tree: TreeKinematics, mass, t_s: Array, q_deg: Array, tol_mm: flo
     ``t_s (K,)``; ``mass`` is the model's :class:`~bioloidctl.kinematics.mass.MassKinematics`."""
     cw = mass.com_world(q_deg)
     sup = support(tree, q_deg, cw, tol_mm)
-    T_I_w = root_motion(tree, q_deg, sup)
+    T_I_w = root_motion(sup)
     com = _apply(T_I_w, cw)
     zmp = zmp_cart_table(t_s, com)
     T_I_g = T_I_w @ sup.T_world_ground

@@ -217,6 +217,7 @@ class MassKinematics:
                 prog.release(u)
                 prog.release(w)
                 v[i], v[j] = nu, nw
+            shared = (nd.R != 0.0).sum(axis=0) > 1  # components that feed more than one row
             out = []
             for r in range(3):
                 acc = _Val(const=nd.subtree_mass * float(nd.t[r]))
@@ -224,14 +225,14 @@ class MassKinematics:
                     coef = float(nd.R[r, k])
                     if coef != 0.0:
                         x = v[k]
-                        if x.reg is not None and sum(1 for rr in range(3) if nd.R[rr, k] != 0.0) > 1:
+                        if x.reg is not None and shared[k]:
                             y = prog.alloc()  # this component feeds two rows: a scaled copy
                             prog.ops.append(("mul", y, ("r", x.reg), x.sign * coef))
                             x, coef = _Val(y, 1.0, x.const * coef), 1.0
                         acc = prog.add_into(acc, x, coef)
                 out.append(acc)
             for k in range(3):
-                if v[k].reg is not None and sum(1 for rr in range(3) if nd.R[rr, k] != 0.0) > 1:
+                if v[k].reg is not None and shared[k]:
                     prog.release(v[k])
             target = total if nd.parent < 0 else S.setdefault(nd.parent, [_Val(), _Val(), _Val()])
             for k in range(3):
@@ -274,9 +275,10 @@ class MassKinematics:
         out /= self.total_mass_g
         return out.reshape(batch + (3,))
 
-    def com(self, q_deg: Array, relative_to: str = "world") -> Array:
-        """Whole-body centre of mass in a named frame: ``(..., n)`` → ``(..., 3)`` mm."""
-        c = self.com_world(q_deg)
+    def com(self, q_deg: Array, relative_to: str = "world", com_world: Array | None = None) -> Array:
+        """Whole-body centre of mass in a named frame: ``(..., n)`` → ``(..., 3)`` mm
+        (``com_world``: the result of :meth:`com_world` for these poses, when already known)."""
+        c = self.com_world(q_deg) if com_world is None else com_world
         if relative_to == "world":
             return c
         T = self.tree.world_poses([relative_to], np.radians(np.asarray(q_deg, dtype=np.float64)))[relative_to]
@@ -286,7 +288,7 @@ class MassKinematics:
     def link_centres(self, q_deg: Array, relative_to: str = "world") -> dict[str, tuple[float, Array]]:
         """``{link: (mass g, centre (..., 3) mm in relative_to)}`` for every link with a mass."""
         q_rad = np.radians(np.asarray(q_deg, dtype=np.float64))
-        flat = massmod._flat(self.robot)
+        flat = massmod.flat_parts(self.robot)
         heads = {}
         for ln in self.links:
             m, c = massmod.link_mass(self.robot, ln, flat)

@@ -48,7 +48,7 @@ class Link:
         return self.points.min(axis=0) - margin_mm, self.points.max(axis=0) + margin_mm
 
 
-def _flat(robot: Robot) -> list[tuple[Part, int]]:
+def flat_parts(robot: Robot) -> list[tuple[Part, int]]:
     """Every part with its parent's index (−1 for roots), in :meth:`Robot.iter_parts` order."""
     out: list[tuple[Part, int]] = []
 
@@ -65,7 +65,7 @@ def _flat(robot: Robot) -> list[tuple[Part, int]]:
 
 def links(robot: Robot) -> list[Link]:
     """The links of a model, in document order of their head parts."""
-    flat = _flat(robot)
+    flat = flat_parts(robot)
     head_of: list[int] = []
     T_in_head: list[np.ndarray] = []
     members: dict[int, list[int]] = {}
@@ -100,7 +100,7 @@ def links(robot: Robot) -> list[Link]:
 
 def link_mass(robot: Robot, link: Link, flat: list[tuple[Part, int]] | None = None) -> tuple[float, np.ndarray | None]:
     """``(mass g, centre of mass in the head frame mm or None when massless)`` of a link."""
-    flat = flat or _flat(robot)
+    flat = flat or flat_parts(robot)
     m, s = 0.0, np.zeros(3)
     for i, T in zip(link.parts, link.T_head_part):
         part = flat[i][0]
@@ -113,7 +113,7 @@ def link_mass(robot: Robot, link: Link, flat: list[tuple[Part, int]] | None = No
 
 def mass_table(robot: Robot) -> list[dict[str, Any]]:
     """Per link: ``link``, ``motor_id``, ``parts`` (indices), ``mass_g``, ``com_mm`` (head frame)."""
-    flat = _flat(robot)
+    flat = flat_parts(robot)
     rows = []
     for ln in links(robot):
         m, c = link_mass(robot, ln, flat)
@@ -131,12 +131,12 @@ def mass_table(robot: Robot) -> list[dict[str, Any]]:
 
 def total_mass_g(robot: Robot) -> float:
     """The sum of every part's mass (grams)."""
-    return float(sum(p.mass_g or 0.0 for p, _ in _flat(robot)))
+    return float(sum(p.mass_g or 0.0 for p, _ in flat_parts(robot)))
 
 
 def check_masses(robot: Robot) -> list[tuple[str, int | None]]:
     """``(message, line)`` for every link whose centre of mass lies outside its envelope."""
-    flat = _flat(robot)
+    flat = flat_parts(robot)
     out = []
     for ln in links(robot):
         _, c = link_mass(robot, ln, flat)
@@ -174,7 +174,7 @@ def with_masses(robot: Robot, overrides: dict[str, Any], where: str = "--masses"
     lks = links(robot)
     by_name: dict[str, Link] = {ln.name: ln for ln in lks}
     by_name.update({f"j{ln.motor_id}": ln for ln in lks if ln.motor_id is not None})
-    flat = _flat(robot)
+    flat = flat_parts(robot)
     new_parts: dict[int, tuple[float, tuple[float, float, float]]] = {}  # part index → (mass, com)
     for key, val in overrides.items():
         if isinstance(val, dict):

@@ -76,14 +76,13 @@ def with_values(
     if both:
         raise UsageError(f"id {both[0]} is given by both --angles and --positions")
     q = np.array(q_deg, dtype=np.float64)
-    if a:
-        deg = from_angles(robot, a, "--angles")
-        for mid in a:
-            q[_index(robot, mid, "--angles")] = deg[_index(robot, mid, "--angles")]
+    for mid, v in a.items():
+        q[_index(robot, mid, "--angles")] = float(v)
     if p:
-        deg = from_positions(robot, p, "--positions")
+        deg = from_positions(robot, p, "--positions")  # checks the range
         for mid in p:
-            q[_index(robot, mid, "--positions")] = deg[_index(robot, mid, "--positions")]
+            i = _index(robot, mid, "--positions")
+            q[i] = deg[i]
     return q
 
 

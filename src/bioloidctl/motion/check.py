@@ -101,14 +101,14 @@ def balance_findings(m: Motion, robot) -> list[dict[str, Any]]:
     from ..kinematics import balance
 
     tree, mk = kinematics.tree_of(robot), kinematics.mass_of(robot)
-    if mk.total_mass_g <= 0 or not balance.feet_of(tree):
+    if not balance.available(tree, mk):
         return []
     keys = [(p, k) for p in m.pages for k in range(len(p.steps))]
     if not keys:
         return []
-    cols = [i if i < len(m.enable) else 0 for i in robot.motor_ids]
-    pos = np.array([[p.steps[k].positions[c] for c in cols] for p, k in keys], dtype=float)
-    q = deg_from_position(pos)
+    from .playback import model_angles
+
+    q = model_angles(robot.motor_ids, np.array([p.steps[k].positions for p, k in keys], dtype=float))
     sup = balance.support(tree, q, mk.com_world(q))
     out = []
     for i, (p, k) in enumerate(keys):

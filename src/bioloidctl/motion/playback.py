@@ -14,6 +14,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ..ax12 import deg_from_position
 from .check import link_chain
 from .mtn import Motion, Page
 
@@ -101,6 +102,13 @@ def sample(segs: list[Segment], rate_hz: float) -> tuple[np.ndarray, np.ndarray,
         pos[sel] = s.start + f[:, None] * (s.end - s.start)
         page[sel], step[sel] = s.page, s.step
     return times, pos, page, step
+
+
+def model_angles(motor_ids, pos: np.ndarray) -> np.ndarray:
+    """``(K, 26)`` page positions → ``(K, n)`` degrees in the model's motor order (a motor id beyond
+    the page's 26 columns reads column 0)."""
+    cols = [i if i < pos.shape[1] else 0 for i in motor_ids]
+    return deg_from_position(pos[:, cols])
 
 
 def speeds_for(seg: Segment, ids: list[int]) -> dict[int, int]:

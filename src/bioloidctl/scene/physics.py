@@ -40,8 +40,7 @@ class LinkPhysics:
     sole: bool
 
 
-def _sole_box(robot: Robot, link: massmod.Link) -> tuple[np.ndarray, np.ndarray] | None:
-    flat = massmod._flat(robot)
+def _sole_box(flat: list, link: massmod.Link) -> tuple[np.ndarray, np.ndarray] | None:
     frames = {}
     for i, T in zip(link.parts, link.T_head_part):
         for f in flat[i][0].frames:
@@ -60,19 +59,19 @@ def _sole_box(robot: Robot, link: massmod.Link) -> tuple[np.ndarray, np.ndarray]
 
 def link_physics(robot: Robot) -> dict[int, LinkPhysics]:
     """``{head part index: LinkPhysics}`` for every link with a mass."""
-    flat = massmod._flat(robot)
+    flat = massmod.flat_parts(robot)
     out = {}
     for ln in massmod.links(robot):
         m, c = massmod.link_mass(robot, ln, flat)
         if c is None:
             continue
-        sole = _sole_box(robot, ln)
+        sole = _sole_box(flat, ln)
         if sole is not None:
             center, size = sole
         else:
             lo, hi = ln.points.min(axis=0) - PAD_MM, ln.points.max(axis=0) + PAD_MM
             center, size = (lo + hi) / 2, np.maximum(hi - lo, MIN_SIDE_MM)
-        a, b, d = np.maximum(size, MIN_SIDE_MM) if sole is None else np.maximum(size, SOLE_MM)
+        a, b, d = size
         inertia = m / 12.0 * np.diag([b * b + d * d, a * a + d * d, a * a + b * b])
         out[ln.head] = LinkPhysics(ln.name, ln.head, m, c, inertia, center, size, sole is not None)
     return out
