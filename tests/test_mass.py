@@ -107,7 +107,7 @@ def test_masses_override_and_rbt_round_trip(robot, tmp_path):
 
     r2 = mass.with_masses(robot, {"trunk": 700, "r_foot": 40, "j18": {"mass_g": 50, "com_mm": [27, 0, 0]}})
     table = {row["link"]: row for row in mass.mass_table(r2)}
-    assert table["trunk"]["mass_g"] == 700 and table["trunk"]["com_mm"] == [1.71, -22.95, 18.27]
+    assert table["trunk"]["mass_g"] == 700 and table["trunk"]["com_mm"] == [1.71, -22.95, -18.27]
     assert table["r_foot"]["mass_g"] == 40 and table["l_foot"]["com_mm"] == [27.0, 0.0, 0.0]
     path = tmp_path / "heavy.rbt"
     rbt.write(r2, path)

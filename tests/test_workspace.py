@@ -57,7 +57,7 @@ def test_same_numbers_whatever_the_chunking(robot):
 
 def test_dask_equals_local(robot):
     pytest.importorskip("dask.distributed", reason="dask[distributed] is not installed")
-    from bioloidctl.kinematics.workspace_engines import dask_mapper
+    from bioloidctl.engines import dask_mapper
 
     lim = np.radians(robot.limits_deg()[[6, 8, 10, 12, 14, 16]])
     spec = W.limb_spec("r_leg", "foot", lim)

@@ -91,8 +91,10 @@ RIGHT_MASSES: dict[int, tuple[float, tuple[float, float, float]]] = {
     17: (37.4, (27.09, 5.66, 11.17)),
 }
 #: the trunk (CM-510, battery, chest and back, pelvis plate): on part f51, its offset Lc0 given in
-#: the pelvis frame, which is the torso frame moved 89.5 mm down
-TRUNK = (695.4, (1.71, 66.55 + C.TORSO_TO_PELVIS_Y, 18.27))
+#: the pelvis frame, which is the torso frame moved 89.5 mm down. The forward offset is taken
+#: backward (z −18.27, the source prints +): simulated, the official walking pages fall with the
+#: trunk's centre ahead of its axis and walk with it at or behind (docs/mass.md, docs/simulation.md)
+TRUNK = (695.4, (1.71, 66.55 + C.TORSO_TO_PELVIS_Y, -18.27))
 
 
 def limb_parts(chain: C.Chain, side: str) -> tuple[list[FrameDef], Part]:

@@ -45,6 +45,16 @@ class UnreachableError(BioloidError):
     """An inverse-kinematics target that no in-limit configuration reaches."""
 
 
+class MissingDependencyError(BioloidError):
+    """An optional extra that a command needs is not installed (the message names it)."""
+
+    exit_code = 2
+
+
+class SimulationError(BioloidError):
+    """A physics simulation that cannot start (self-collision, limits) or went unstable (NaN)."""
+
+
 class InputError(BioloidError):
     """A malformed record in a batch input (JSON Lines, CSV)."""
 

@@ -13,6 +13,7 @@ from .info import info_command, validate_command
 from .motion import motion_app
 from .rpy import rpy_command
 from .servo import servo_app
+from .sim import sim_app
 from .workspace import workspace_command
 
 app = typer.Typer(
@@ -48,6 +49,7 @@ app.command("convert")(convert_command)
 app.command("workspace")(workspace_command)
 app.add_typer(servo_app, name="servo")
 app.add_typer(motion_app, name="motion")
+app.add_typer(sim_app, name="sim")
 
 
 def main() -> None:

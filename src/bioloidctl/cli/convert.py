@@ -13,12 +13,14 @@ from ..model import pose as posemod
 from . import options as opt
 from .common import emit_json, handle_errors, warn
 
-FORMATS = (".glb", ".gltf", ".wrl", ".urdf", ".png")
+FORMATS = (".glb", ".gltf", ".wrl", ".urdf", ".xml", ".png")
 
 
 @handle_errors
 def convert_command(
-    out: Path = typer.Option(..., "-o", "--out", help="Output file: .glb, .gltf, .wrl, .urdf or .png."),
+    out: Path = typer.Option(
+        ..., "-o", "--out", help="Output file: .glb, .gltf, .wrl, .urdf, .xml (MJCF, with scene.xml) or .png."
+    ),
     model: Optional[Path] = opt.ModelOpt,
     limits: Optional[Path] = opt.LimitsOpt,
     parts: Optional[Path] = typer.Option(None, "--parts", help="Folder of part meshes, <name>.igs (RoboPlus Models/)."),
@@ -35,7 +37,9 @@ def convert_command(
     view: str = typer.Option("iso", "--view", help="PNG: front, side, iso or top."),
     no_cache: bool = typer.Option(False, "--no-cache", help="Do not use the cache of tessellated parts."),
 ) -> None:
-    """Convert a model (default: the built-in one, stand-in parts) into one posed robot scene."""
+    """Convert a model (default: the built-in one, stand-in parts) into one posed robot scene, or
+    into a robot description: URDF (.urdf) or MuJoCo MJCF (.xml, with a scene.xml beside it that
+    includes it; the MJCF stands at the init pose, the URDF at zero)."""
     from ..scene import compose as C
 
     ext = out.suffix.lower()
@@ -65,6 +69,14 @@ def convert_command(
             robot, tree, out, parts_dir=str(parts) if parts else None, tolerance_mm=tolerance, use_cache=not no_cache
         )
         emit_json({"output": str(out), "files": files})
+        return
+    if ext == ".xml":
+        from ..scene import mjcf
+        from ..scene.parts import part_meshes
+
+        mesh_for = part_meshes(str(parts) if parts else None, tolerance, not no_cache)
+        files = mjcf.write(robot, tree, out, mesh_for)
+        emit_json({"output": str(out), "scene": files[1], "files": files})
         return
     scene = C.compose(robot, tree, q, str(parts) if parts else None, tolerance, strict, mk, use_cache=not no_cache)
     scene.colors.update(cols)

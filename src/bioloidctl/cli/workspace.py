@@ -167,7 +167,7 @@ def workspace_command(
 
         mapper = None
         if engine == "dask":
-            from ..kinematics.workspace_engines import dask_mapper
+            from ..engines import dask_mapper
 
             mapper = dask_mapper(scheduler)
         total = samples if sampler != "grid" else int(np.prod([len(g) for g in W.make_grid(spec_.limits_rad, grid)]))

@@ -125,6 +125,36 @@ def signed_margin(poly: Array, p: Array) -> float:
     return -float(dist_seg)
 
 
+def margins_batch(pts: Array, mask: Array, p: Array, eps: float = 1e-9) -> Array:
+    """:func:`signed_margin` of ``p (K, 2)`` to the convex hull of the points ``pts (K, P, 2)``
+    selected by ``mask (K, P)``, for every row at once (NaN where fewer than 3 points are
+    selected). An edge i→j is a counter-clockwise hull edge when every selected point lies on
+    or left of it; inside, the margin is the nearest such edge line; outside, minus the
+    distance to the nearest hull edge."""
+    pts = np.asarray(pts, dtype=np.float64)
+    mask = np.asarray(mask, dtype=bool)
+    a = pts[:, :, None, :]  # (K, P, 1, 2): edge starts
+    e = pts[:, None, :, :] - a  # (K, P, P, 2): i → j
+    ln = np.hypot(e[..., 0], e[..., 1])
+    rel = pts[:, None, None, :, :] - a[:, :, :, None, :]  # (K, P, 1, P, 2): every point from i
+    cr = e[..., None, 0] * rel[..., 1] - e[..., None, 1] * rel[..., 0]  # (K, P, P, P)
+    tol = eps * np.maximum(ln, 1.0)[..., None]
+    ok = np.where(mask[:, None, None, :], cr >= -tol, True).all(axis=3)
+    pair = mask[:, :, None] & mask[:, None, :] & (ln > 1e-9)
+    edge = ok & pair  # (K, P, P)
+    d = p[:, None, None, :] - a  # (K, P, 1, 2)
+    lsafe = np.where(ln > 0, ln, 1.0)
+    line = (e[..., 0] * d[..., 1] - e[..., 1] * d[..., 0]) / lsafe
+    t = np.clip((d * e).sum(axis=-1) / (lsafe * lsafe), 0.0, 1.0)
+    seg = np.hypot(d[..., 0] - t * e[..., 0], d[..., 1] - t * e[..., 1])
+    big = np.inf
+    inside = np.where(edge, line, big).min(axis=(1, 2))
+    outside = np.where(edge, seg, big).min(axis=(1, 2))
+    is_in = np.where(edge, line >= 0, True).all(axis=(1, 2))
+    out = np.where(is_in, inside, -outside)
+    return np.where(mask.sum(axis=1) >= 3, out, np.nan)
+
+
 def _apply(T: Array, p: Array) -> Array:
     """Points ``(..., 3)`` through transforms ``(..., 4, 4)``."""
     return np.einsum("...ij,...j->...i", T[..., :3, :3], p) + T[..., :3, 3]
@@ -200,6 +230,13 @@ def support(
         polys.append(poly)
         margin[i] = signed_margin(poly[:, :2], com_g[i, :2])
     return Support(feet, T_feet, T, corners_g.reshape(N, F, 4, 3), contact, g, com_g, margin, polys)
+
+
+def ground_pose(tree: TreeKinematics, q_deg: Array, tol_mm: float = 2.0) -> Array:
+    """``T_world_ground (N, 4, 4)`` of poses ``(N, n)``: the floor the robot stands on at each
+    pose (the lowest sole's plane, origin between the feet in contact, x forward, z up)."""
+    q = np.atleast_2d(np.asarray(q_deg, dtype=np.float64))
+    return support(tree, q, np.zeros((q.shape[0], 3)), tol_mm).T_world_ground
 
 
 def zmp_cart_table(t_s: Array, com: Array, g: float = G_MM_S2) -> Array:

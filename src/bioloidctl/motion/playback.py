@@ -46,6 +46,28 @@ def sequence(m: Motion, page: int, follow: bool = True) -> tuple[list[Page], boo
     return [m.page(p) for p in chain], loops
 
 
+def sequence_loops(m: Motion, page: int, loops: int = 1, take_exit: bool = True) -> list[Page]:
+    """The pages played from ``page`` as the controller plays them when asked to stop after
+    ``loops`` rounds of a looping chain: the chain up to its loop, the loop ``loops`` times,
+    then (``take_exit``) the exit page of the last page played and its own chain (once). A chain
+    that does not loop is played once and ends where its links end."""
+    if loops < 1:
+        raise ValueError("loops must be at least 1")
+    chain, looping = link_chain(m, page)
+    if not looping:
+        return [m.page(p) for p in chain]
+    back = m.page(chain[-1]).next
+    head, loop = chain[: chain.index(back)], chain[chain.index(back) :]
+    played = head + loop * loops
+    if take_exit:
+        ex = m.page(played[-1]).exit
+        numbers = {pg.number for pg in m.pages}
+        if ex and ex in numbers:
+            tail, _ = link_chain(m, ex)
+            played += tail
+    return [m.page(p) for p in played]
+
+
 def schedule(pages: list[Page], start: np.ndarray | None = None) -> list[Segment]:
     """Key-frame segments of ``pages`` (each repeated ``repeat`` times). The first move starts from
     ``start`` (26 positions), or from the first step itself (its move then takes no time)."""
@@ -109,6 +131,16 @@ def model_angles(motor_ids, pos: np.ndarray) -> np.ndarray:
     the page's 26 columns reads column 0)."""
     cols = [i if i < pos.shape[1] else 0 for i in motor_ids]
     return deg_from_position(pos[:, cols])
+
+
+def page_slopes(m: Motion, motor_ids, pages: np.ndarray) -> np.ndarray:
+    """Compliance slopes ``(K, n)`` (position units, ``2 ** level``) of each sample's page
+    ``pages (K,)`` for the model's motors (an id beyond the page's columns reads column 0)."""
+    by_page = {}
+    for p in np.unique(pages):
+        c = m.page(int(p)).compliance
+        by_page[int(p)] = [2.0 ** c[i if i < len(c) else 0] for i in motor_ids]
+    return np.array([by_page[int(p)] for p in pages], dtype=np.float64).reshape(len(pages), len(motor_ids))
 
 
 def speeds_for(seg: Segment, ids: list[int]) -> dict[int, int]:

@@ -27,3 +27,18 @@ def joint_animation(scene: Scene, tree: TreeKinematics, name: str, times: np.nda
             if child.parent == idx and child.name.startswith(node.name.split(" #")[0] + " fixed side"):
                 rotations[cidx] = np.swapaxes(J, -1, -2)
     return Animation(name, np.asarray(times, dtype=np.float64), rotations)
+
+
+def with_root_motion(anim: Animation, scene: Scene, T_ground_world: np.ndarray) -> Animation:
+    """``anim`` with the scene's root nodes carried by ``T_ground_world`` ``(K, 4, 4)`` mm (the
+    robot's world frame in an inertial ground frame at each key time)."""
+    for idx, node in enumerate(scene.nodes):
+        if node.parent >= 0:
+            continue
+        T = T_ground_world @ node.T
+        R = T[:, :3, :3]
+        if idx in anim.rotations:  # a jointed root: its joint turns inside the carried frame
+            R = T_ground_world[:, :3, :3] @ anim.rotations[idx]
+        anim.rotations[idx] = R
+        anim.translations[idx] = T[:, :3, 3]
+    return anim

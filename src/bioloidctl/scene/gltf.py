@@ -8,7 +8,7 @@ import base64
 import json
 import os
 import struct
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -40,12 +40,14 @@ def quat_xyzw(R: np.ndarray) -> np.ndarray:
 
 @dataclass
 class Animation:
-    """``rotations``: node index → (K, 3, 3) local rotations at ``times`` (K,) seconds; the node's
-    translation stays as composed."""
+    """``rotations``: node index → (K, 3, 3) local rotations at ``times`` (K,) seconds;
+    ``translations``: node index → (K, 3) local translations (mm); a node without one keeps its
+    composed translation."""
 
     name: str
     times: np.ndarray
     rotations: dict[int, np.ndarray]
+    translations: dict[int, np.ndarray] = field(default_factory=dict)
 
 
 class _Builder:
@@ -173,6 +175,10 @@ def to_gltf(scene: Scene, animations: list[Animation] | None = None) -> tuple[di
                 oacc = b.accessor(qs.astype("<f4"), "VEC4", 5126, None)
                 samplers.append({"input": tacc, "output": oacc, "interpolation": "LINEAR"})
                 channels.append({"sampler": len(samplers) - 1, "target": {"node": node, "path": "rotation"}})
+            for node, t in a.translations.items():
+                oacc = b.accessor((np.asarray(t) * MM).astype("<f4"), "VEC3", 5126, None)
+                samplers.append({"input": tacc, "output": oacc, "interpolation": "LINEAR"})
+                channels.append({"sampler": len(samplers) - 1, "target": {"node": node, "path": "translation"}})
             anims.append({"name": a.name, "samplers": samplers, "channels": channels})
         doc["animations"] = anims
     if b.accessors:

@@ -265,6 +265,20 @@ def merge(*meshes: Mesh) -> Mesh:
     return Mesh(np.concatenate(vs), np.concatenate(fs))
 
 
+def part_meshes(parts_dir: str | os.PathLike[str] | None, tolerance_mm: float = 0.1, use_cache: bool = True):
+    """``mesh_for(part name) → (body, horn)``: the part's file from ``parts_dir`` when there is
+    one (``horn`` then ``None``), else the built-in stand-in; each name loaded once."""
+    meshes: dict[str, tuple[Mesh, Mesh | None]] = {}
+
+    def mesh_for(name: str) -> tuple[Mesh, Mesh | None]:
+        if name not in meshes:
+            f = find_part(name, parts_dir)
+            meshes[name] = (load_file(f, tolerance_mm, use_cache), None) if f else stand_in(name)
+        return meshes[name]
+
+    return mesh_for
+
+
 def stand_in(name: str) -> tuple[Mesh, Mesh | None]:
     """A built-in stand-in for a part: (mesh, horn mesh for motors or None)."""
     n = name.lower()

@@ -38,9 +38,10 @@ class LinkPhysics:
     box_center_mm: np.ndarray
     box_size_mm: np.ndarray
     sole: bool
+    foot: str | None = None  # the sole's frame (``<side>_foot``) when ``sole``
 
 
-def _sole_box(flat: list, link: massmod.Link) -> tuple[np.ndarray, np.ndarray] | None:
+def _sole_box(flat: list, link: massmod.Link) -> tuple[np.ndarray, np.ndarray, str] | None:
     frames = {}
     for i, T in zip(link.parts, link.T_head_part):
         for f in flat[i][0].frames:
@@ -53,7 +54,7 @@ def _sole_box(flat: list, link: massmod.Link) -> tuple[np.ndarray, np.ndarray] |
                 pts = np.array([c[:3, 3] for c in corners])
                 pts = np.vstack([pts, pts + SOLE_MM * up])
                 lo, hi = pts.min(axis=0), pts.max(axis=0)
-                return (lo + hi) / 2, hi - lo
+                return (lo + hi) / 2, hi - lo, name
     return None
 
 
@@ -66,12 +67,13 @@ def link_physics(robot: Robot) -> dict[int, LinkPhysics]:
         if c is None:
             continue
         sole = _sole_box(flat, ln)
+        foot = None
         if sole is not None:
-            center, size = sole
+            center, size, foot = sole
         else:
             lo, hi = ln.points.min(axis=0) - PAD_MM, ln.points.max(axis=0) + PAD_MM
             center, size = (lo + hi) / 2, np.maximum(hi - lo, MIN_SIDE_MM)
         a, b, d = size
         inertia = m / 12.0 * np.diag([b * b + d * d, a * a + d * d, a * a + b * b])
-        out[ln.head] = LinkPhysics(ln.name, ln.head, m, c, inertia, center, size, sole is not None)
+        out[ln.head] = LinkPhysics(ln.name, ln.head, m, c, inertia, center, size, sole is not None, foot)
     return out

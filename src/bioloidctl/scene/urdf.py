@@ -13,33 +13,11 @@ import numpy as np
 from ..fileio import write_atomic
 from ..kinematics.tree import TreeKinematics
 from ..model.robot import Robot
-from .parts import Mesh, find_part, load_file, merge, stand_in
+from .links import COMMUNITY, merged_visual, structure
+from .parts import Mesh, part_meshes
 from .physics import LinkPhysics, link_physics
 
 MM = 0.001
-#: the ROS community's joint names for the Premium type A, by servo id (odd = right)
-COMMUNITY = {
-    1: "r_shoulder_swing",
-    2: "l_shoulder_swing",
-    3: "r_shoulder_lateral",
-    4: "l_shoulder_lateral",
-    5: "r_elbow",
-    6: "l_elbow",
-    7: "r_hip_twist",
-    8: "l_hip_twist",
-    9: "r_hip_lateral",
-    10: "l_hip_lateral",
-    11: "r_hip_swing",
-    12: "l_hip_swing",
-    13: "r_knee",
-    14: "l_knee",
-    15: "r_ankle_swing",
-    16: "l_ankle_swing",
-    17: "r_ankle_lateral",
-    18: "l_ankle_lateral",
-}
-
-
 def _rpy(R: np.ndarray) -> tuple[float, float, float]:
     """URDF fixed-axis roll-pitch-yaw (R = Rz(y) Ry(p) Rx(r))."""
     p = float(np.arcsin(np.clip(-R[2, 0], -1, 1)))
@@ -91,97 +69,55 @@ def dumps(
     use_cache: bool = True,
 ) -> tuple[str, dict[str, bytes]]:
     """The URDF text and the mesh files ``{relative path: STL bytes}``."""
-    parts = tree.parts
-    link_of: dict[int, str] = {}
-    T_link: dict[int, np.ndarray] = {}  # pose of each part in its link's frame (zero pose)
-    root_name = "torso" if "torso" in tree.frames else (parts[0].name if parts else "base")
-    links: dict[str, list[tuple[Mesh, np.ndarray]]] = {root_name: []}
-    joints: list[str] = []
-    lim = robot.limits_deg()
-    used: set[str] = {root_name}
-    meshes: dict[str, tuple[Mesh, Mesh | None]] = {}
-    head_of: dict[str, int] = {root_name: 0}
+    links, frames = structure(robot, tree, part_meshes(parts_dir, tolerance_mm, use_cache))
     physics = link_physics(robot)
-
-    def mesh_for(name: str) -> tuple[Mesh, Mesh | None]:
-        if name not in meshes:
-            f = find_part(name, parts_dir)
-            meshes[name] = (load_file(f, tolerance_mm, use_cache), None) if f else stand_in(name)
-        return meshes[name]
-
-    for i, p in enumerate(parts):
-        if p.parent < 0:
-            base_link, T_in = root_name, np.eye(4)
-            # the root part is the root link's frame (its pose in the .rbt world is dropped)
-        else:
-            base_link, T_in = link_of[p.parent], T_link[p.parent] @ p.T
-        body, horn = mesh_for(p.name)
-        if p.joint >= 0 and p.motor_id is not None:
-            name = (
-                COMMUNITY.get(p.motor_id, f"joint_{p.motor_id}")
-                if robot.name.startswith("Premium")
-                else f"joint_{p.motor_id}"
-            )
-            child = f"{name}_link"
-            while child in used:
-                child += "_"
-            used.add(child)
-            links[child] = []
-            head_of[child] = i
-            link_of[i], T_link[i] = child, np.eye(4)
-            axis = np.zeros(3)
-            axis[p.axis] = p.sign
-            j = robot.motor_ids.index(p.motor_id)
-            lo, hi = np.radians(lim[j])
-            joints.append(
-                f'  <joint name={quoteattr(name + "_joint")} type="revolute">\n'
-                f"    <parent link={quoteattr(base_link)}/>\n    <child link={quoteattr(child)}/>\n"
-                f'    {_origin(T_in)}\n    <axis xyz="{axis[0]:g} {axis[1]:g} {axis[2]:g}"/>\n'
-                f'    <limit lower="{lo:.9g}" upper="{hi:.9g}" effort="1.5" velocity="5.9"/>\n  </joint>'
-            )
-            moving, fixed = (body, horn) if p.motor_type != "horn" else (horn, body)
-            if moving is not None:
-                links[child].append((moving, np.eye(4)))
-            if fixed is not None:
-                links[base_link].append((fixed, T_in))
-        else:
-            link_of[i], T_link[i] = base_link, T_in
-            links[base_link].append((body, T_in))
-    for name, fr in tree.frames.items():
-        if fr.part < 0 or name.startswith(("part:", "j")) or name == root_name:
+    used = {ln.name for ln in links}
+    joints: list[str] = []
+    for ln in links:
+        if ln.parent is None:
             continue
-        child = name if name not in used else f"{name}_frame"
+        lo, hi = ln.limits_rad
+        ax = ln.axis
+        joints.append(
+            f'  <joint name={quoteattr(ln.joint + "_joint")} type="revolute">\n'
+            f"    <parent link={quoteattr(ln.parent)}/>\n    <child link={quoteattr(ln.name)}/>\n"
+            f'    {_origin(ln.T_parent_link)}\n    <axis xyz="{ax[0]:g} {ax[1]:g} {ax[2]:g}"/>\n'
+            f'    <limit lower="{lo:.9g}" upper="{hi:.9g}" effort="1.5" velocity="5.9"/>\n  </joint>'
+        )
+    extra: list[str] = []
+    for fr in frames:
+        child = fr.name if fr.name not in used else f"{fr.name}_frame"
         used.add(child)
-        links[child] = []
+        extra.append(child)
         joints.append(
             f'  <joint name={quoteattr(child + "_fixed")} type="fixed">\n'
-            f"    <parent link={quoteattr(link_of[fr.part])}/>\n"
-            f"    <child link={quoteattr(child)}/>\n    {_origin(T_link[fr.part] @ fr.offset)}\n  </joint>"
+            f"    <parent link={quoteattr(fr.link)}/>\n"
+            f"    <child link={quoteattr(child)}/>\n    {_origin(fr.T_link_frame)}\n  </joint>"
         )
     files: dict[str, bytes] = {}
     out = ['<?xml version="1.0"?>', f"<robot name={quoteattr(robot.name or 'robot')}>"]
-    for lname, items in links.items():
+    for ln in links:
         body = []
-        ph = physics.get(head_of[lname]) if lname in head_of else None
+        ph = physics.get(ln.head)
         if ph is not None:
             body.append(_inertial(ph))
-        if items and mesh_dir is not None:
-            merged = merge(*[Mesh(m.vertices @ T[:3, :3].T + T[:3, 3], m.faces) for m, T in items])
-            rel = f"{mesh_dir}/{lname}.stl"
-            files[rel] = _stl(merged)
+        if ln.visuals and mesh_dir is not None:
+            rel = f"{mesh_dir}/{ln.name}.stl"
+            files[rel] = _stl(merged_visual(ln))
             body.append(f"    <visual>\n      <geometry><mesh filename={quoteattr(rel)}/></geometry>\n    </visual>")
         if ph is not None:
             x, y, z = (ph.box_center_mm * MM).tolist()
             a, b, c = (ph.box_size_mm * MM).tolist()
             body.append(
-                f'    <collision name={quoteattr(lname + ("_sole" if ph.sole else "_box"))}>\n'
+                f'    <collision name={quoteattr(ln.name + ("_sole" if ph.sole else "_box"))}>\n'
                 f'      <origin xyz="{x:.9g} {y:.9g} {z:.9g}" rpy="0 0 0"/>\n'
                 f'      <geometry><box size="{a:.9g} {b:.9g} {c:.9g}"/></geometry>\n    </collision>'
             )
         if body:
-            out.append(f"  <link name={quoteattr(lname)}>\n" + "\n".join(body) + "\n  </link>")
+            out.append(f"  <link name={quoteattr(ln.name)}>\n" + "\n".join(body) + "\n  </link>")
         else:
-            out.append(f"  <link name={quoteattr(lname)}/>")
+            out.append(f"  <link name={quoteattr(ln.name)}/>")
+    out += [f"  <link name={quoteattr(n)}/>" for n in extra]
     out += joints
     out.append("</robot>")
     return "\n".join(out) + "\n", files

@@ -1,21 +1,25 @@
-"""Where the chunks of a sweep run: this process, or a Dask distributed cluster."""
+"""Where batches of independent jobs run (workspace chunks, simulations): this process, or a Dask
+distributed cluster."""
 
 from __future__ import annotations
 
 from collections.abc import Callable, Iterator
 from typing import Any
 
-from ..errors import BioloidError
+from .errors import BioloidError, MissingDependencyError
 
 
 def dask_mapper(scheduler: str | None, workers: int = 2):
-    """A ``map_chunks`` for :func:`~bioloidctl.kinematics.workspace.sweep` running on Dask:
+    """A mapper ``(fn(a, b), plan) → results`` (e.g. the ``map_chunks`` of
+    :func:`~bioloidctl.kinematics.workspace.sweep`) running on Dask:
     the cluster at ``scheduler`` (``tcp://host:8786``), or a local cluster when ``None``.
     Results come back in plan order, so the numbers equal the local engine's."""
     try:
         from dask.distributed import Client, LocalCluster
     except ImportError:
-        raise BioloidError('the dask engine needs dask.distributed: pip install "dask[distributed]"') from None
+        raise MissingDependencyError(
+            "the dask engine needs dask.distributed: pip install 'bioloidctl[dask]' (or 'dask[distributed]')"
+        ) from None
     cluster = None
     try:
         if scheduler:

@@ -1,0 +1,255 @@
+"""``bioloidctl sim``: will it stand? The robot in MuJoCo before it reaches the servos."""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+from typing import Any, Optional
+
+import typer
+
+from ..errors import UsageError
+from ..model import pose as posemod
+from . import options as opt
+from .common import emit_json, emit_jsonl, handle_errors, stdout_console, warn
+
+sim_app = typer.Typer(
+    help="Physics simulation (MuJoCo, the sim extra): hold a pose or play a page and report whether it falls.",
+    no_args_is_help=True,
+)
+
+STARTS = ("auto", "stand", "prone", "supine")
+FORMATS = ("json", "jsonl", "table", "markdown")
+SUMMARY = ("fell", "fell_at_s", "max_tilt_deg", "travel_mm", "foot_slip_mm", "zmp_margin_mm", "overload_ids")
+
+OutDirOpt = typer.Option(
+    None, "-o", "--out", help="Folder for the report, trajectory (JSONL), plot (PNG) and animation (GLB)."
+)
+
+
+def _start(start: str, allow_auto: bool) -> str:
+    if start not in STARTS or (start == "auto" and not allow_auto):
+        choices = STARTS if allow_auto else STARTS[1:]
+        raise UsageError(f"unknown start {start!r}; use {', '.join(choices)}", where="--start")
+    return start
+
+
+def _seconds(value: float, what: str, lo: float, hi: float) -> float:
+    if not math.isfinite(value) or not lo <= value <= hi:
+        raise UsageError(f"{value} must be a number of seconds in [{lo:g}, {hi:g}]", where=what)
+    return value
+
+
+@sim_app.command("pose")
+@handle_errors
+def pose_cmd(
+    pose: Optional[str] = opt.PoseOpt,
+    angles: Optional[str] = opt.AnglesOpt,
+    positions: Optional[str] = opt.PositionsOpt,
+    seconds: float = typer.Option(5.0, "--seconds", "-s", help="How long to hold the pose (s)."),
+    start: str = typer.Option("stand", "--start", help="stand (on the soles), prone or supine (lying)."),
+    model: Optional[Path] = opt.ModelOpt,
+    limits: Optional[Path] = opt.LimitsOpt,
+    masses: Optional[Path] = opt.MassesOpt,
+    out: Optional[Path] = OutDirOpt,
+) -> None:
+    """Place the robot on the floor at a pose (default init), hold it with the servos, and report
+    (JSON): fell, fell_at_s, max_tilt_deg, pelvis_height_mm, travel_mm, foot_slip_mm,
+    zmp_margin_mm, max_torque_nm, overload_ids, sim_seconds, realtime_factor.
+
+    Examples:
+
+      bioloidctl sim pose --pose init
+
+      bioloidctl sim pose --pose init --angles "15=40,16=-40"
+    """
+    from ..sim import jobs
+
+    _seconds(seconds, "--seconds", 0.01, 600)
+    robot = opt.load_model(model, limits, masses)
+    q = opt.single_pose(robot, angles, positions, pose)
+    if q is None:
+        q = posemod.named_pose(robot, "init")
+    job = jobs.pose_job(robot, q, seconds, _start(start, False))
+    res = jobs.run(robot, job)
+    if out is not None:
+        res.report["files"] = jobs.write_outputs(robot, res, out, "pose")
+    emit_json(res.report)
+
+
+def _pages(m, numbers: list[int], all_pages: bool, where: str) -> list[int]:
+    if all_pages:
+        return [p.number for p in m.pages if p.steps and p.name.strip()]
+    known = {p.number for p in m.pages}
+    for n in numbers:
+        if n not in known:
+            raise UsageError(f"no page {n}", where=where)
+    return numbers
+
+
+@sim_app.command("motion")
+@handle_errors
+def motion_cmd(
+    files: list[Path] = typer.Argument(..., help="RoboPlus motion file(s) (.mtn).", exists=False),
+    page: list[int] = typer.Option([], "--page", "-p", help="Page to play (repeat for several)."),
+    all_pages: bool = typer.Option(False, "--all-pages", help="Every named page with steps."),
+    loops: int = typer.Option(1, "--loops", help="Rounds of a looping chain (a walk) before its exit page."),
+    exit_page: bool = typer.Option(True, "--exit/--no-exit", help="After the loops, play the exit page."),
+    hold: float = typer.Option(1.0, "--hold", help="Hold the last pose this long after the page (s)."),
+    start: str = typer.Option(
+        "auto", "--start", help="auto (get-up pages lie on front/back, others stand), stand, prone or supine."
+    ),
+    force: bool = typer.Option(
+        False, "--force", help="Simulate a page whose poses pass the joint limits (the joints stop at them)."
+    ),
+    engine: str = typer.Option("local", "--engine", help="local or dask (as workspace)."),
+    scheduler: Optional[str] = typer.Option(None, "--scheduler", help="Dask scheduler (default: a local cluster)."),
+    workers: int = typer.Option(2, "--workers", help="Workers of the local Dask cluster."),
+    model: Optional[Path] = opt.ModelOpt,
+    limits: Optional[Path] = opt.LimitsOpt,
+    masses: Optional[Path] = opt.MassesOpt,
+    out: Optional[Path] = OutDirOpt,
+    fmt: Optional[str] = typer.Option(
+        None, "--format", help="json (one run's report; default for one), jsonl (default for many), table, markdown."
+    ),
+) -> None:
+    """Play a page and its linked pages (a walking loop --loops times, then its exit page) with
+    the controller's step interpolation and each page's compliance, then report as sim pose does,
+    plus file, page, name and the pages played. Several pages or files make one report each
+    (JSON Lines, or a table), on this process or on Dask.
+
+    Examples:
+
+      bioloidctl sim motion bio_prm_humanoidtypea_en.mtn --page 31
+
+      bioloidctl sim motion bio_prm_humanoidtypea_en.mtn --page 32 --loops 4 -o walk/
+
+      bioloidctl sim motion bio_prm_humanoidtypea_en.mtn --all-pages --format markdown
+    """
+    from ..motion import mtn
+    from ..sim import jobs
+
+    if engine not in ("local", "dask"):
+        raise UsageError(f"unknown engine {engine!r}; use local or dask", where="--engine")
+    if fmt is not None and fmt not in FORMATS:
+        raise UsageError(f"unknown format {fmt!r}; use {', '.join(FORMATS)}", where="--format")
+    if not 1 <= loops <= 1000:
+        raise UsageError(f"{loops} must be in 1…1000", where="--loops")
+    if not 1 <= workers <= 256:
+        raise UsageError(f"{workers} must be in 1…256", where="--workers")
+    _seconds(hold, "--hold", 0.0, 600)
+    _start(start, True)
+    if not page and not all_pages:
+        raise UsageError("give --page N (one or more) or --all-pages")
+    robot = opt.load_model(model, limits, masses)
+    job_list: list[jobs.Job] = []
+    for f in files:
+        m = mtn.load(f)
+        for n in _pages(m, page, all_pages, str(f)):
+            job_list.append(jobs.motion_job(robot, m, n, loops, exit_page, hold, start, str(f)))
+    if force:
+        for j in job_list:
+            v = posemod.limit_violations(robot, j.target_deg)
+            if v:
+                n = len(v)
+                warn(f"page {j.label['page']}: {n} joint samples pass the limits; the simulated joints stop at them")
+    many = len(job_list) > 1
+    fmt = fmt or ("jsonl" if many else "json")
+    if not many:
+        res = jobs.run(robot, job_list[0], force=force)
+        if out is not None:
+            res.report["files"] = jobs.write_outputs(robot, res, out, f"page{job_list[0].label['page']}")
+        reports = [res.report]
+    else:
+        if out is not None:
+            warn("-o writes files for a single run only; several runs give their reports on stdout")
+        reports = list(_run_all(robot, job_list, engine, scheduler, workers, force))
+    _emit(reports, fmt, many)
+
+
+def _run_all(robot, job_list, engine: str, scheduler: str | None, workers: int, force: bool):
+    from ..sim import jobs
+
+    if engine == "local":
+        from ..sim import build
+
+        sm = build(robot)
+        for j in job_list:
+            yield _safe(lambda j=j: jobs.run(robot, j, sm, force).report, j)
+        return
+    from ..engines import dask_mapper
+
+    mapper = dask_mapper(scheduler, workers)
+    plan = [(i, 0) for i in range(len(job_list))]
+    yield from mapper(lambda i, _: _safe(lambda: jobs.report_of(robot, job_list[i], force), job_list[i]), plan)
+
+
+def _safe(fn, job) -> dict[str, Any]:
+    """One run's report, or (in a batch) its one-line error as a record so the others go on."""
+    from ..errors import BioloidError
+
+    try:
+        return fn()
+    except BioloidError as exc:
+        return {**job.label, "error": str(exc)}
+
+
+def _emit(reports: list[dict[str, Any]], fmt: str, many: bool) -> None:
+    failed = [r for r in reports if "error" in r]
+    if fmt == "json":
+        emit_json(reports if many else reports[0])
+    elif fmt == "jsonl":
+        emit_jsonl(reports)
+    else:
+        rows = []
+        for r in reports:
+            if "error" in r:
+                rows.append([str(r.get("page", "")), r.get("name", ""), "", "error: " + r["error"], "", "", "", "", ""])
+                continue
+            tx, ty = r["travel_mm"]
+            fa = "" if r["fell_at_s"] is None else f"{r['fell_at_s']:.2f}"
+            zm = "" if r["zmp_margin_mm"] is None else f"{r['zmp_margin_mm']:.1f}"
+            rows.append(
+                [
+                    str(r.get("page", "")),
+                    r.get("name", "").strip(),
+                    r.get("start", ""),
+                    ("fell at " + fa) if r["fell"] else "stands",
+                    f"{r['max_tilt_deg']:.1f}",
+                    f"{tx:.0f}, {ty:.0f}",
+                    f"{r['turn_deg']:.0f}",
+                    f"{r['foot_slip_mm']:.1f}",
+                    zm,
+                ]
+            )
+        header = [
+            "page",
+            "name",
+            "start",
+            "result",
+            "max tilt °",
+            "travel mm (x, y)",
+            "turn °",
+            "slip mm",
+            "ZMP margin mm",
+        ]
+        if fmt == "markdown":
+            lines = ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
+            lines += ["| " + " | ".join(c.replace("|", "/") for c in row) + " |" for row in rows]
+            stdout_console().print("\n".join(lines), markup=False, highlight=False, soft_wrap=True)
+        else:
+            from rich.table import Table
+
+            tb = Table(show_edge=False, header_style="bold")
+            for h in header:
+                tb.add_column(h)
+            for row in rows:
+                tb.add_row(*row)
+            stdout_console().print(tb)
+    if failed:
+        from ..errors import SimulationError
+
+        raise SimulationError(f"{len(failed)} of {len(reports)} runs failed; the first: {failed[0]['error']}")
+
+
+__all__ = ["sim_app"]

@@ -1,0 +1,348 @@
+"""MJCF (MuJoCo) writer: the robot as a free-floating body tree with AX-12A position servos.
+
+Laid out in the manner of MuJoCo Menagerie: ``robot.xml`` holds the robot (shared settings in
+``<default>`` classes, a keyframe per named pose), ``scene.xml`` beside it includes the robot and
+adds the sky, lights and camera. Unlike Menagerie, the robot file carries its own floor so that it
+stands when loaded alone. Units: metres, radians, kilograms, newton-metres.
+
+The servo model (numbers and sources in ``docs/simulation.md``) is a DC motor behind a
+proportional position loop: the actuator pushes ``kp · (target − angle)``, saturated at the stall
+torque, and the joint's damping is the motor's back-EMF, so the torque-speed line runs from the
+stall torque at rest to zero at the no-load speed.
+
+Collision: one box per link (:mod:`.physics`), the feet as boxes of the sole. Links do not collide
+with each other except the two lower legs (shin, ankle, foot) with the other leg's, so legs that
+cross are seen; everything collides with the floor.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+from dataclasses import dataclass
+from pathlib import Path
+from xml.sax.saxutils import quoteattr
+
+import numpy as np
+
+from ..fileio import write_atomic
+from ..kinematics.balance import ground_pose
+from ..kinematics.tree import TreeKinematics
+from ..model import pose as posemod
+from ..model.robot import Robot
+from .links import FrameSpec, LinkSpec, merged_visual, structure
+from .physics import link_physics
+
+MM = 0.001
+
+
+@dataclass(frozen=True)
+class ServoModel:
+    """The AX-12A as a MuJoCo joint and position actuator (SI units; see ``docs/simulation.md``)."""
+
+    stall_torque_nm: float = 1.5  # ROBOTIS e-manual, at 12 V
+    no_load_rpm: float = 59.0  # ROBOTIS e-manual, at 12 V
+    compliance_slope: int = 32  # control table 28/29, the factory setting
+    unit_deg: float = 300.0 / 1023.0  # one position unit
+    gear_ratio: float = 254.0  # ROBOTIS e-manual
+    rotor_inertia_kgm2: float = 2.0e-8  # a guess for the 20 mm-class cored DC motor (no published figure)
+    frictionloss_nm: float = 0.012  # scaled from Menagerie's identified XM430 value by stall torque
+    continuous_torque_nm: float = 0.3  # ROBOTIS advises loads of at most 1/5 of the stall torque
+
+    @property
+    def kp(self) -> float:
+        """N·m/rad: the stall torque reached at one compliance slope of error."""
+        return self.kp_for_slope(self.compliance_slope)
+
+    def kp_for_slope(self, slope: float) -> float:
+        """N·m/rad for a compliance slope of ``slope`` position units."""
+        return self.stall_torque_nm / math.radians(slope * self.unit_deg)
+
+    @property
+    def damping(self) -> float:
+        """N·m·s/rad: back-EMF, stall torque over no-load speed."""
+        return self.stall_torque_nm / (self.no_load_rpm * 2 * math.pi / 60.0)
+
+    @property
+    def armature(self) -> float:
+        """kg·m²: the rotor's inertia seen through the gears."""
+        return self.rotor_inertia_kgm2 * self.gear_ratio**2
+
+
+AX12A = ServoModel()
+TIMESTEP_S = 0.004
+#: sliding, torsional, rolling friction of a plastic sole on a hard floor (assumed); set on the
+#: floor, whose priority makes it the contact's friction
+SOLE_FRICTION = (0.7, 0.005, 0.0001)
+LOWER_LEG_DEPTH = 2  # links above a sole that also collide with the other leg (ankle, shin)
+
+
+def _f(x: float) -> str:
+    return f"{x:.9g}"
+
+
+def _vec(v) -> str:
+    return " ".join(_f(float(x)) for x in v)
+
+
+def quat_wxyz(R: np.ndarray) -> np.ndarray:
+    """A rotation matrix ``(3, 3)`` as a unit quaternion (w, x, y, z), w ≥ 0."""
+    m = R
+    t = m[0, 0] + m[1, 1] + m[2, 2]
+    if t > 0:
+        s = math.sqrt(t + 1.0) * 2
+        q = [0.25 * s, (m[2, 1] - m[1, 2]) / s, (m[0, 2] - m[2, 0]) / s, (m[1, 0] - m[0, 1]) / s]
+    elif m[0, 0] > m[1, 1] and m[0, 0] > m[2, 2]:
+        s = math.sqrt(1.0 + m[0, 0] - m[1, 1] - m[2, 2]) * 2
+        q = [(m[2, 1] - m[1, 2]) / s, 0.25 * s, (m[0, 1] + m[1, 0]) / s, (m[0, 2] + m[2, 0]) / s]
+    elif m[1, 1] > m[2, 2]:
+        s = math.sqrt(1.0 + m[1, 1] - m[0, 0] - m[2, 2]) * 2
+        q = [(m[0, 2] - m[2, 0]) / s, (m[0, 1] + m[1, 0]) / s, 0.25 * s, (m[1, 2] + m[2, 1]) / s]
+    else:
+        s = math.sqrt(1.0 + m[2, 2] - m[0, 0] - m[1, 1]) * 2
+        q = [(m[1, 0] - m[0, 1]) / s, (m[0, 2] + m[2, 0]) / s, (m[1, 2] + m[2, 1]) / s, 0.25 * s]
+    q = np.array(q)
+    q /= np.linalg.norm(q)
+    return -q if q[0] < 0 else q
+
+
+def _rodrigues(axis: np.ndarray, angle: float) -> np.ndarray:
+    k = np.asarray(axis, dtype=np.float64) / np.linalg.norm(axis)
+    K = np.array([[0, -k[2], k[1]], [k[2], 0, -k[0]], [-k[1], k[0], 0]])
+    return np.eye(3) + math.sin(angle) * K + (1 - math.cos(angle)) * K @ K
+
+
+def _pose_attrs(T: np.ndarray) -> str:
+    out = []
+    p = T[:3, 3] * MM
+    if np.any(np.abs(p) > 1e-12):
+        out.append(f'pos="{_vec(p)}"')
+    q = quat_wxyz(T[:3, :3])
+    if not np.allclose(q, [1, 0, 0, 0], atol=1e-12):
+        out.append(f'quat="{_vec(q)}"')
+    return (" " + " ".join(out)) if out else ""
+
+
+def root_placement(robot: Robot, tree: TreeKinematics, q_deg: np.ndarray) -> np.ndarray:
+    """``T_ground_root`` ``(4, 4)`` mm: the root link standing on the floor at pose ``q_deg``
+    (the lowest sole flat on z = 0, the origin between the feet, x forward)."""
+    T_g_w = np.linalg.inv(ground_pose(tree, np.asarray(q_deg, dtype=np.float64)[None])[0])
+    return T_g_w @ tree.parts[0].T
+
+
+def qpos_of(robot: Robot, tree: TreeKinematics, links: list[LinkSpec], q_deg: np.ndarray) -> list[float]:
+    """The MJCF ``qpos`` of pose ``q_deg`` (model motor order, degrees) standing on the floor:
+    the free joint (m, w x y z), then the joints in body order (rad)."""
+    T = root_placement(robot, tree, q_deg)
+    ang = dict(zip(robot.motor_ids, np.radians(q_deg)))
+    return [*(T[:3, 3] * MM), *quat_wxyz(T[:3, :3])] + [float(ang[ln.motor_id]) for ln in links if ln.joint]
+
+
+def _lower_legs(links: list[LinkSpec], soles: dict[int, object]) -> dict[str, str]:
+    """``{link name: side}`` of the links that collide with the other leg."""
+    by_name = {ln.name: ln for ln in links}
+    out: dict[str, str] = {}
+    for ln in links:
+        ph = soles.get(ln.head)
+        if ph is None or not ph.sole:
+            continue
+        side = (ph.foot or "r")[0]
+        cur: LinkSpec | None = ln
+        for _ in range(LOWER_LEG_DEPTH + 1):
+            if cur is None or cur.parent is None:
+                break
+            out[cur.name] = side
+            cur = by_name.get(cur.parent)
+    return out
+
+
+def dumps(
+    robot: Robot,
+    tree: TreeKinematics,
+    mesh_dir: str | None = None,
+    mesh_for=None,
+    servo: ServoModel = AX12A,
+) -> tuple[str, dict[str, bytes]]:
+    """The robot's MJCF text and its mesh files ``{relative path: STL bytes}`` (visual meshes
+    only when ``mesh_dir`` and ``mesh_for`` are given)."""
+    from .urdf import _stl
+
+    links, frames = structure(robot, tree, mesh_for if mesh_dir is not None else None)
+    physics = link_physics(robot)
+    lower = _lower_legs(links, physics)
+    children: dict[str | None, list[LinkSpec]] = {}
+    for ln in links:
+        children.setdefault(ln.parent, []).append(ln)
+    frames_on: dict[str, list[FrameSpec]] = {}
+    for fr in frames:
+        frames_on.setdefault(fr.link, []).append(fr)
+    files: dict[str, bytes] = {}
+    assets: list[str] = []
+    lines: list[str] = []
+
+    q0 = posemod.named_pose(robot, "init")
+    ref = dict(zip(robot.motor_ids, np.radians(q0)))
+
+    def body(ln: LinkSpec, depth: int) -> None:
+        ind = "  " * depth
+        if ln.parent is None:
+            T = root_placement(robot, tree, q0)
+        else:  # the body as it stands at the init pose: joint ref = the init angle
+            T = ln.T_parent_link.copy()
+            T[:3, :3] = T[:3, :3] @ _rodrigues(ln.axis, ref[ln.motor_id])
+        cls = ' childclass="ax12"' if ln.parent is None else ""
+        lines.append(f"{ind}<body name={quoteattr(ln.name)}{cls}{_pose_attrs(T)}>")
+        if ln.parent is None:
+            lines.append(f'{ind}  <freejoint name="root"/>')
+        else:
+            lo, hi = ln.limits_rad
+            lines.append(
+                f'{ind}  <joint name={quoteattr(ln.joint)} axis="{_vec(ln.axis)}" range="{_f(lo)} {_f(hi)}" '
+                f'ref="{_f(ref[ln.motor_id])}"/>'
+            )
+        ph = physics.get(ln.head)
+        if ph is not None:
+            Ig = np.diag(ph.inertia_g_mm2) * 1e-9
+            com, kg = _vec(ph.com_mm * MM), _f(ph.mass_g * 1e-3)
+            lines.append(f'{ind}  <inertial pos="{com}" mass="{kg}" diaginertia="{_vec(Ig)}"/>')
+        if ln.visuals and mesh_dir is not None:
+            rel = f"{mesh_dir}/{ln.name}.stl"
+            files[rel] = _stl(merged_visual(ln))
+            assets.append(f"    <mesh name={quoteattr(ln.name)} file={quoteattr(rel)}/>")
+            lines.append(f'{ind}  <geom class="visual" mesh={quoteattr(ln.name)}/>')
+        if ph is not None:
+            half = ph.box_size_mm * MM / 2
+            pos = ph.box_center_mm * MM
+            if ph.sole:
+                cls, name = "sole", f"{ph.foot}_sole"
+            elif ln.name in lower:
+                cls, name = f"{lower[ln.name]}_leg", f"{ln.name}_box"
+            else:
+                cls, name = "collision", f"{ln.name}_box"
+            if ph.sole and lower.get(ln.name) == "l":
+                cls = "l_sole"
+            lines.append(f'{ind}  <geom class="{cls}" name={quoteattr(name)} pos="{_vec(pos)}" size="{_vec(half)}"/>')
+        if ln.parent is None:
+            lines.append(f'{ind}  <site name={quoteattr(ln.name)}/>')
+        for fr in frames_on.get(ln.name, []):
+            lines.append(f"{ind}  <site name={quoteattr(fr.name)}{_pose_attrs(fr.T_link_frame)}/>")
+        for c in children.get(ln.name, []):
+            body(c, depth + 1)
+        lines.append(f"{ind}</body>")
+
+    for root in children.get(None, []):
+        body(root, 1)
+    acts = []
+    jointed = {ln.motor_id: ln for ln in links if ln.joint}
+    for mid in sorted(jointed):
+        ln = jointed[mid]
+        lo, hi = ln.limits_rad
+        acts.append(
+            f'    <position class="ax12" name={quoteattr(ln.joint)} joint={quoteattr(ln.joint)} '
+            f'ctrlrange="{_f(lo)} {_f(hi)}"/>'
+        )
+    keys = []
+    for pname in ("init",):  # the zero pose puts the feet into each other (hips 45° apart)
+        q = posemod.named_pose(robot, pname)
+        qpos = qpos_of(robot, tree, links, q)
+        ang = dict(zip(robot.motor_ids, np.radians(q)))
+        ctrl = [float(ang[m]) for m in sorted(jointed)]
+        keys.append(f'    <key name="{pname}" qpos="{_vec(qpos)}" ctrl="{_vec(ctrl)}"/>')
+    fr = SOLE_FRICTION
+    text = f"""<mujoco model={quoteattr(robot.name or "robot")}>
+  <!-- written by bioloidctl; servo model and sources: docs/simulation.md -->
+  <compiler angle="radian" autolimits="true"/>
+  <option timestep="{TIMESTEP_S:g}" integrator="implicitfast"/>
+
+  <default>
+    <default class="ax12">
+      <joint damping="{_f(servo.damping)}" armature="{_f(servo.armature)}" frictionloss="{_f(servo.frictionloss_nm)}"/>
+      <position kp="{_f(servo.kp)}" forcerange="{_f(-servo.stall_torque_nm)} {_f(servo.stall_torque_nm)}"/>
+      <site group="5" size="0.003" rgba="1 0.5 0 1"/>
+      <default class="visual">
+        <geom type="mesh" contype="0" conaffinity="0" group="2" density="0" material="plastic"/>
+      </default>
+      <default class="collision">
+        <geom type="box" group="3" contype="2" conaffinity="1" density="0" rgba="0.5 0.6 0.7 0.5"/>
+        <default class="r_leg">
+          <geom contype="6"/>
+        </default>
+        <default class="l_leg">
+          <geom conaffinity="5"/>
+        </default>
+        <default class="sole">
+          <geom contype="6" rgba="0.2 0.2 0.2 0.8"/>
+        </default>
+        <default class="l_sole">
+          <geom conaffinity="5" rgba="0.2 0.2 0.2 0.8"/>
+        </default>
+      </default>
+    </default>
+  </default>
+
+  <asset>
+    <material name="plastic" rgba="0.15 0.15 0.17 1"/>
+    <material name="floor" rgba="0.55 0.6 0.65 1" reflectance="0.1"/>
+{chr(10).join(assets)}
+  </asset>
+
+  <worldbody>
+    <geom name="floor" type="plane" size="0 0 0.05" material="floor" contype="1" conaffinity="1" priority="1"
+      friction="{_vec(fr)}"/>
+{chr(10).join(lines)}
+  </worldbody>
+
+  <actuator>
+{chr(10).join(acts)}
+  </actuator>
+
+  <keyframe>
+{chr(10).join(keys)}
+  </keyframe>
+</mujoco>
+"""
+    return text, files
+
+
+def scene_xml(robot_file: str) -> str:
+    """The scene that includes ``robot_file``: sky, lights, a camera that follows the torso."""
+    return f"""<mujoco model="bioloid scene">
+  <include file={quoteattr(robot_file)}/>
+
+  <statistic center="0 0 0.15" extent="0.5"/>
+
+  <visual>
+    <headlight diffuse="0.6 0.6 0.6" ambient="0.3 0.3 0.3" specular="0 0 0"/>
+    <rgba haze="0.15 0.25 0.35 1"/>
+    <global azimuth="140" elevation="-20"/>
+  </visual>
+
+  <asset>
+    <texture type="skybox" builtin="gradient" rgb1="0.3 0.5 0.7" rgb2="0 0 0" width="512" height="3072"/>
+  </asset>
+
+  <worldbody>
+    <light pos="0 0 1.5" dir="0 0 -1" directional="true"/>
+    <camera name="follow" mode="trackcom" pos="0.6 -0.6 0.35" xyaxes="0.707 0.707 0 -0.25 0.25 0.935"/>
+  </worldbody>
+</mujoco>
+"""
+
+
+def write(robot: Robot, tree: TreeKinematics, path: str | os.PathLike[str], mesh_for=None) -> list[str]:
+    """``path`` (the robot), ``scene.xml`` beside it (or ``<stem>_scene.xml`` when ``path`` is
+    itself named scene.xml) and the STL meshes in ``<stem>_meshes/``."""
+    p = Path(path)
+    mesh_dir = f"{p.stem}_meshes" if mesh_for is not None else None
+    text, files = dumps(robot, tree, mesh_dir, mesh_for)
+    scene = p.parent / ("scene.xml" if p.name != "scene.xml" else f"{p.stem}_scene.xml")
+    if files:
+        (p.parent / mesh_dir).mkdir(parents=True, exist_ok=True)
+    for rel, data in files.items():
+        write_atomic(p.parent / rel, data)
+    write_atomic(p, text.encode("utf-8"))
+    write_atomic(scene, scene_xml(p.name).encode("utf-8"))
+    return [str(p), str(scene)] + [str(p.parent / r) for r in files]
+
+
+__all__ = ["AX12A", "ServoModel", "dumps", "qpos_of", "root_placement", "scene_xml", "write"]

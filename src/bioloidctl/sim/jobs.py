@@ -1,0 +1,173 @@
+"""What ``bioloidctl sim`` runs: a pose held, or a page played (with its linked pages), as a job
+that any engine (this process or Dask) can run, and the files a run can write."""
+
+from __future__ import annotations
+
+import json
+import os
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from ..errors import SimulationError
+from ..fileio import write_atomic
+from ..model import pose as posemod
+from ..model.robot import Robot
+from ..motion import playback
+from ..motion.mtn import Motion
+from .run import CONTROL_DT_S, SimResult
+
+#: a lying start settles this long before the motion starts (s)
+SETTLE_S = 0.5
+
+
+@dataclass(frozen=True)
+class Job:
+    """One simulation: ``target_deg (K, n)`` and ``slope (K, n)`` per controller tick, a
+    ``start`` placement and a label (``file``, ``page``, ``name``, ``pages`` for a motion)."""
+
+    target_deg: np.ndarray
+    slope: np.ndarray
+    start: str
+    label: dict[str, Any]
+
+
+def start_for(name: str) -> str:
+    """The placement a page's name implies: a get-up page starts lying on its front (``F``) or
+    back (``B``); every other page starts standing."""
+    key = name.lower().replace(" ", "").replace("-", "").replace("_", "")
+    if "getup" in key:
+        return "supine" if key.startswith("b") else "prone"
+    return "stand"
+
+
+def pose_job(robot: Robot, q_deg: np.ndarray, seconds: float, start: str = "stand") -> Job:
+    """Hold pose ``q_deg`` (``(n,)``, degrees) for ``seconds``."""
+    K = max(1, round(seconds / CONTROL_DT_S))
+    q = np.tile(np.asarray(q_deg, dtype=np.float64), (K, 1))
+    return Job(q, np.full_like(q, 32.0), start, {"seconds": seconds})
+
+
+def motion_job(
+    robot: Robot,
+    m: Motion,
+    page: int,
+    loops: int = 1,
+    take_exit: bool = True,
+    hold_s: float = 1.0,
+    start: str = "auto",
+    source: str | None = None,
+) -> Job:
+    """Play ``page`` of ``m`` and its linked pages (a loop ``loops`` times, then the exit page)
+    with the controller's step interpolation, then hold the last pose ``hold_s``."""
+    pages = playback.sequence_loops(m, page, loops, take_exit)
+    if not any(p.steps for p in pages):
+        raise SimulationError(f"page {page} has no steps", where=source)
+    _, pos, pg, _ = playback.sample(playback.schedule(pages), 1.0 / CONTROL_DT_S)
+    q = playback.model_angles(robot.motor_ids, pos)
+    slope = playback.page_slopes(m, robot.motor_ids, pg)
+    extra = max(0, round(hold_s / CONTROL_DT_S))
+    if extra:
+        q = np.vstack([q, np.tile(q[-1], (extra, 1))])
+        slope = np.vstack([slope, np.tile(slope[-1], (extra, 1))])
+    name = m.page(page).name
+    label = {"file": source, "page": page, "name": name, "pages": [p.number for p in pages]}
+    return Job(q, slope, start_for(name) if start == "auto" else start, label)
+
+
+def check_limits(robot: Robot, job: Job) -> None:
+    """Refuse a job whose poses pass the joint limits (one line naming the first, before
+    simulating): the simulated joints would stop at them, which is not what the page says."""
+    v = posemod.limit_violations(robot, job.target_deg)
+    if v:
+        t = v[0].index * CONTROL_DT_S
+        when = "the start pose" if v[0].index == 0 else f"the pose at t = {t:.3f} s"
+        more = f" ({len(v) - 1} more joint samples)" if len(v) > 1 else ""
+        raise SimulationError(f"{when} is out of limits: {v[0].message()}{more}; --force simulates it anyway")
+
+
+def run(robot: Robot, job: Job, sm=None, force: bool = False) -> SimResult:
+    """Run ``job`` on ``sm`` (or a model built for ``robot``). ``force``: simulate a start pose
+    beyond the joint limits (the simulated joints then stop at their limits)."""
+    from . import build
+    from .run import simulate
+
+    if not force:
+        check_limits(robot, job)
+    sm = sm if sm is not None else build(robot)
+    settle = SETTLE_S if job.start != "stand" else 0.0
+    res = simulate(sm, job.target_deg, job.start, settle, slope=job.slope)
+    res.report = {**job.label, **res.report}
+    return res
+
+
+def report_of(robot: Robot, job: Job, force: bool = False) -> dict[str, Any]:
+    """The report alone (what an engine sends back)."""
+    return run(robot, job, force=force).report
+
+
+# -- files --------------------------------------------------------------------------------------
+def write_outputs(robot: Robot, res: SimResult, out_dir: str | os.PathLike[str], stem: str = "sim") -> list[str]:
+    """``<stem>.json`` (the report), ``<stem>.jsonl`` (the trajectory), ``<stem>.png`` (tilt,
+    pelvis height and ZMP margin over time) and ``<stem>.glb`` (what the physics did, root
+    motion included) in ``out_dir``."""
+    d = Path(out_dir)
+    d.mkdir(parents=True, exist_ok=True)
+    paths = [d / f"{stem}.{ext}" for ext in ("json", "jsonl", "png", "glb")]
+    write_atomic(paths[0], (json.dumps(res.report, indent=1) + "\n").encode())
+    write_atomic(paths[1], "".join(json.dumps(r) + "\n" for r in res.records()).encode())
+    plot(res, paths[2])
+    animation(robot, res, paths[3])
+    return [str(p) for p in paths]
+
+
+def plot(res: SimResult, path: Path) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import io
+
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(3, 1, figsize=(8, 7), sharex=True)
+    t = res.t_s
+    ax[0].plot(t, res.tilt_deg, color="tab:red")
+    ax[0].axhline(60.0, color="grey", lw=0.8, ls="--")
+    ax[0].set_ylabel("torso tilt °")
+    ax[1].plot(t, res.pelvis_mm[:, 2], color="tab:blue")
+    ax[1].set_ylabel("pelvis height mm")
+    ax[2].plot(t, res.zmp_margin_mm, color="tab:green", lw=0.8)
+    ax[2].axhline(0.0, color="grey", lw=0.8)
+    ax[2].set_ylabel("ZMP margin mm")
+    ax[2].set_xlabel("time s")
+    fa = res.report.get("fell_at_s")
+    if res.report.get("fell") and fa is not None:
+        for a in ax:
+            a.axvline(fa, color="black", lw=1.0, ls=":")
+    title = res.report.get("name") or "pose"
+    fig.suptitle(f"simulation: {title} — {'fell' if res.report.get('fell') else 'stood'}")
+    fig.tight_layout()
+    buf = io.BytesIO()
+    fig.savefig(buf, format="png", dpi=90)
+    plt.close(fig)
+    write_atomic(path, buf.getvalue())
+
+
+def animation(robot: Robot, res: SimResult, path: Path) -> None:
+    from ..kinematics import tree_of
+    from ..scene import compose as C
+    from ..scene import gltf
+    from ..scene.animate import joint_animation, with_root_motion
+
+    tree = tree_of(robot)
+    step = max(1, round(1 / 30 / CONTROL_DT_S))  # about 30 key frames a second
+    k = np.arange(0, len(res.t_s), step)
+    scene = C.compose(robot, tree, res.q_deg[0], markers=set())
+    anim = joint_animation(scene, tree, str(res.report.get("name") or "simulation"), res.t_s[k], res.q_deg[k])
+    T_g_w = res.T_world_torso[k] @ np.linalg.inv(tree.parts[0].T)
+    gltf.write(scene, path, [with_root_motion(anim, scene, T_g_w)])
+
+
+__all__ = ["Job", "motion_job", "pose_job", "report_of", "run", "start_for", "write_outputs"]

@@ -1,0 +1,123 @@
+"""A robot as a MuJoCo model, with the indices the simulation loop needs and the placement of a
+pose on the floor (standing, or lying on its front or back)."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from ..errors import SimulationError
+from ..kinematics import tree_of
+from ..kinematics.balance import feet_of
+from ..model import pose as posemod
+from ..model.robot import Robot
+from ..scene import mjcf
+from ..scene.links import joint_name
+from . import require_mujoco
+
+STARTS = ("stand", "prone", "supine")
+#: clearance of the lowest point over the floor when a pose is placed lying down (mm)
+DROP_MM = 2.0
+#: a start with a robot geom this far into the floor (or into the other leg) is refused (mm)
+PENETRATION_MM = 3.0
+
+
+class SimModel:
+    """``robot`` compiled for MuJoCo. Attributes: ``model`` (``MjModel``), ``robot``, ``tree``;
+    per motor (model order) ``qadr``, ``dadr`` (qpos/qvel addresses) and ``act`` (actuator
+    index); ``feet`` (sole frame names), their ``sole_geoms`` and ``corner_sites`` (4 per foot);
+    ``floor`` (geom id), ``torso`` (root body id), ``up_local`` and ``front_local`` (the vertical
+    and forward of the init pose in the torso frame), ``pelvis_site``, ``stand_height_mm`` (the
+    pelvis over the floor at the init pose)."""
+
+    def __init__(self, robot: Robot) -> None:
+        mj = require_mujoco()
+        self.mj = mj
+        self.robot = robot
+        self.tree = tree_of(robot)
+        text, _ = mjcf.dumps(robot, self.tree)
+        try:
+            self.model = mj.MjModel.from_xml_string(text)
+        except ValueError as exc:  # a model MuJoCo refuses is a bug in the writer or the model
+            raise SimulationError(f"MuJoCo refused the model: {str(exc).splitlines()[0]}") from None
+        m = self.model
+        names = [joint_name(robot, i) for i in robot.motor_ids]
+        self.qadr = np.array([m.joint(n).qposadr[0] for n in names])
+        self.dadr = np.array([m.joint(n).dofadr[0] for n in names])
+        self.act = np.array([m.actuator(n).id for n in names])
+        self.damping = m.dof_damping[self.dadr].copy()
+        self.floor = m.geom("floor").id
+        self.torso = m.body(0 + 1).id  # the first body under the world: the root link
+        R0 = self.tree.parts[0].T[:3, :3]  # the root part in the .rbt world (z up at init)
+        self.up_local = R0.T @ np.array([0.0, 0.0, 1.0])
+        self.front_local = R0.T @ np.array([1.0, 0.0, 0.0])
+        self.feet = feet_of(self.tree)
+        self.sole_geoms = np.array([m.geom(f"{f}_sole").id for f in self.feet])
+        self.foot_sites = np.array([m.site(f).id for f in self.feet])
+        self.corner_sites = np.array([[m.site(f"{f}_p{k}").id for k in range(1, 5)] for f in self.feet])
+        site_names = {m.site(i).name for i in range(m.nsite)}
+        self.pelvis_site = m.site("pelvis" if "pelvis" in site_names else m.site(0).name).id
+        d = mj.MjData(m)
+        d.qpos[:] = self.qpos(posemod.named_pose(robot, "init"))
+        mj.mj_kinematics(m, d)
+        self.stand_height_mm = float(d.site_xpos[self.pelvis_site][2] * 1e3)  # the init pose's
+        self.body_geoms = [i for i in range(m.ngeom) if i != self.floor]
+        self.geom_names = [m.geom(i).name for i in range(m.ngeom)]
+
+    # -- placing a pose ---------------------------------------------------------------------------
+    def qpos(self, q_deg: np.ndarray, start: str = "stand") -> np.ndarray:
+        """The full ``qpos`` of pose ``q_deg`` (``(n,)`` model order, degrees) on the floor:
+        ``stand`` on the lowest sole (origin between the feet, x forward), or ``prone``/``supine``
+        (lying on the front/back, the lowest point :data:`DROP_MM` above the floor)."""
+        if start not in STARTS:
+            raise SimulationError(f"unknown start {start!r}; use {', '.join(STARTS)}")
+        mj, m = self.mj, self.model
+        q_deg = np.asarray(q_deg, dtype=np.float64)
+        T = mjcf.root_placement(self.robot, self.tree, q_deg)
+        qpos = m.qpos0.copy()
+        qpos[self.qadr] = np.radians(q_deg)
+        if start != "stand":  # the torso flat on the floor, head toward +x, front down (prone) or up
+            f = -1.0 if start == "prone" else 1.0
+            B = np.array([[0.0, 0.0, 1.0], [0.0, -f, 0.0], [f, 0.0, 0.0]])  # columns: front, left, up
+            T = np.eye(4)
+            T[:3, :3] = B @ self.tree.parts[0].T[:3, :3]
+        qpos[:3] = T[:3, 3] * 1e-3
+        qpos[3:7] = mjcf.quat_wxyz(T[:3, :3])
+        if start != "stand":
+            d = mj.MjData(m)
+            d.qpos[:] = qpos
+            mj.mj_kinematics(m, d)
+            qpos[2] += DROP_MM * 1e-3 - self.lowest_point(d)
+        return qpos
+
+    def lowest_point(self, d) -> float:
+        """The lowest z (m) of every robot box's corners at ``d``'s kinematics."""
+        m = self.model
+        signs = np.array([[sx, sy, sz] for sx in (-1, 1) for sy in (-1, 1) for sz in (-1, 1)], dtype=float)
+        low = math.inf
+        for g in self.body_geoms:
+            R = d.geom_xmat[g].reshape(3, 3)
+            corners = d.geom_xpos[g] + (signs * m.geom_size[g]) @ R.T
+            low = min(low, float(corners[:, 2].min()))
+        return low
+
+    def check_start(self, d) -> None:
+        """Refuse a start where robot geoms are inside each other or inside the floor."""
+        mj, m = self.mj, self.model
+        mj.mj_forward(m, d)
+        for i in range(d.ncon):
+            c = d.contact[i]
+            pen = -float(c.dist) * 1e3
+            if pen <= PENETRATION_MM:
+                continue
+            a, b = self.geom_names[c.geom1], self.geom_names[c.geom2]
+            if self.floor in (c.geom1, c.geom2):
+                other = b if c.geom1 == self.floor else a
+                if other.endswith("_sole"):
+                    continue
+                raise SimulationError(f"the start pose puts {other} {pen:.0f} mm into the floor")
+            raise SimulationError(f"the start pose is in self-collision: {a} and {b} overlap by {pen:.0f} mm")
+
+
+__all__ = ["STARTS", "SimModel"]

@@ -1,0 +1,304 @@
+"""Play a target trajectory on the simulated robot and measure what the physics did.
+
+The servos get a new goal every controller tick (:data:`CONTROL_DT_S`, about the CM-510's 7.8 ms
+interpolation tick), as the controller sends them; MuJoCo steps at the model's timestep in
+between. Each tick records the torso's tilt from vertical, the pelvis, the feet and their
+contacts, the centre of pressure of the floor's contact forces (the ZMP measured as a force
+plate would) and its margin to the support polygon, and each servo's torque.
+
+Definitions (``docs/simulation.md``): *tilt* is the angle between the torso's vertical of the init
+pose and the world's vertical; the robot *fell* when the tilt exceeds :data:`FALL_TILT_DEG` after
+it was upright (a start lying down that never gets up also counts as fallen); *foot slip* is the
+largest horizontal drift of a foot from where it touched down, while it stays down; a servo's
+torque is the motor's (the actuator's push less the back-EMF damping), averaged over
+:data:`TORQUE_WINDOW_S` as a servo's current sense would, and it is an *overload* beyond the
+AX-12A's continuous rating.
+"""
+
+from __future__ import annotations
+
+import time as _time
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from ..errors import SimulationError
+from ..kinematics.balance import hull_2d, margins_batch, signed_margin
+from ..scene.mjcf import AX12A
+from .model import SimModel
+
+CONTROL_DT_S = 0.008
+FALL_TILT_DEG = 60.0
+DOWN_HEIGHT = 0.5
+UPRIGHT_TILT_DEG = 45.0
+TORQUE_WINDOW_S = 0.05
+#: a foot counts as lifted after this long without contact (the slip anchor then resets)
+LIFT_S = 0.024
+#: contact forces below this do not count as support (N)
+MIN_FORCE_N = 0.05
+
+
+@dataclass
+class SimResult:
+    """Per controller tick ``(K,)``: ``t_s``; ``tilt_deg``; ``pelvis_mm (K, 3)``; ``T_world_torso
+    (K, 4, 4)`` mm; ``q_deg (K, n)`` (measured) and ``target_deg (K, n)``; ``torque_nm (K, n)``
+    (window-averaged motor torque); ``cop_mm (K, 3)`` (NaN without contact); ``zmp_margin_mm``
+    (K,); ``feet_contact (K, F)``; ``feet_mm (K, F, 3)``; ``force_n`` (K,) the floor's normal
+    force. ``report`` holds the summary (the keys of ``sim`` JSON)."""
+
+    t_s: np.ndarray
+    tilt_deg: np.ndarray
+    pelvis_mm: np.ndarray
+    T_world_torso: np.ndarray
+    q_deg: np.ndarray
+    target_deg: np.ndarray
+    torque_nm: np.ndarray
+    cop_mm: np.ndarray
+    zmp_margin_mm: np.ndarray
+    feet_contact: np.ndarray
+    feet_mm: np.ndarray
+    force_n: np.ndarray
+    feet: list[str]
+    motor_ids: list[int]
+    report: dict[str, Any] = field(default_factory=dict)
+
+    def records(self) -> list[dict[str, Any]]:
+        """The trajectory as JSON-ready records, one per tick."""
+        out = []
+        for k in range(len(self.t_s)):
+            cop = self.cop_mm[k]
+            zm = self.zmp_margin_mm[k]
+            out.append(
+                {
+                    "t_s": round(float(self.t_s[k]), 6),
+                    "tilt_deg": float(self.tilt_deg[k]),
+                    "pelvis_mm": self.pelvis_mm[k].tolist(),
+                    "feet_mm": {f: self.feet_mm[k, i].tolist() for i, f in enumerate(self.feet)},
+                    "support": [f for i, f in enumerate(self.feet) if self.feet_contact[k, i]],
+                    "zmp_mm": None if np.isnan(cop[0]) else cop.tolist(),
+                    "zmp_margin_mm": None if np.isnan(zm) else float(zm),
+                    "force_n": float(self.force_n[k]),
+                    "angles_deg": {str(m): float(v) for m, v in zip(self.motor_ids, self.q_deg[k])},
+                    "target_deg": {str(m): float(v) for m, v in zip(self.motor_ids, self.target_deg[k])},
+                    "torque_nm": {str(m): float(v) for m, v in zip(self.motor_ids, self.torque_nm[k])},
+                }
+            )
+        return out
+
+
+def simulate(
+    sm: SimModel,
+    target_deg: np.ndarray,
+    start: str = "stand",
+    settle_s: float = 0.0,
+    start_deg: np.ndarray | None = None,
+    slope: np.ndarray | None = None,
+) -> SimResult:
+    """Play ``target_deg`` ``(K, n)`` (model order, one row per controller tick of
+    :data:`CONTROL_DT_S`) from the first row's pose (or ``start_deg``) placed per ``start``; a
+    lying start first settles for ``settle_s`` holding that pose (not recorded). ``slope``
+    ``(K, n)``: each servo's compliance slope (position units) per tick, as a page's compliance
+    sets it (default: the factory 32)."""
+    mj, m = sm.mj, sm.model
+    target = np.asarray(target_deg, dtype=np.float64)
+    K, n = target.shape
+    if K == 0:
+        raise SimulationError("nothing to simulate (no samples)")
+    if slope is None:
+        slope = np.full((K, n), float(AX12A.compliance_slope))
+    kp = AX12A.stall_torque_nm / np.radians(np.asarray(slope, dtype=np.float64) * AX12A.unit_deg)
+    changes = np.ones(K, bool)
+    changes[1:] = (kp[1:] != kp[:-1]).any(axis=1)
+    d = mj.MjData(m)
+    q0 = target[0] if start_deg is None else np.asarray(start_deg, dtype=np.float64)
+    d.qpos[:] = sm.qpos(q0, start)
+    d.ctrl[sm.act] = np.radians(q0)
+    m.actuator_gainprm[sm.act, 0] = kp[0]
+    m.actuator_biasprm[sm.act, 1] = -kp[0]
+    sm.check_start(d)
+    nsub = max(1, round(CONTROL_DT_S / m.opt.timestep))
+    dt = nsub * m.opt.timestep
+    if settle_s > 0:
+        mj.mj_step(m, d, max(1, round(settle_s / m.opt.timestep)))
+    F = len(sm.feet)
+    xmat = np.empty((K, 9))
+    xpos = np.empty((K, 3))
+    sites = np.empty((K, m.nsite, 3))
+    qpos = np.empty((K, m.nq))
+    qvel = np.empty((K, m.nv))
+    afrc = np.empty((K, m.nu))
+    cop = np.full((K, 3), np.nan)
+    contact = np.zeros((K, F), bool)
+    force = np.zeros(K)
+    sole_index = np.full(m.ngeom, -1)
+    sole_index[sm.sole_geoms] = np.arange(F)
+    others: dict[int, np.ndarray] = {}  # ticks with non-sole floor contacts: their points
+    floor = sm.floor
+    pyramid = m.opt.cone == mj.mjtCone.mjCONE_PYRAMIDAL
+    edges = np.arange(4)
+    f6 = np.zeros(6)
+    bad = mj.mjtWarning.mjWARN_BADQACC
+    ctrl = np.repeat(d.ctrl[None], K, axis=0)
+    ctrl[:, sm.act] = np.radians(target)
+    torso = sm.torso
+    t0 = d.time
+    wall = _time.perf_counter()
+    for k in range(K):
+        if changes[k]:
+            m.actuator_gainprm[sm.act, 0] = kp[k]
+            m.actuator_biasprm[sm.act, 1] = -kp[k]
+        d.ctrl[:] = ctrl[k]
+        mj.mj_step(m, d, nsub)
+        qpos[k] = d.qpos
+        if d.warning[bad].number or not np.isfinite(qpos[k]).all():
+            raise SimulationError(f"the physics went unstable (NaN) at t = {d.time - t0:.3f} s; no result")
+        qvel[k] = d.qvel
+        afrc[k] = d.actuator_force
+        xmat[k] = d.xmat[torso]
+        xpos[k] = d.xpos[torso]
+        sites[k] = d.site_xpos
+        if not d.ncon:
+            continue
+        con = d.contact
+        g = con.geom
+        on = (g[:, 0] == floor) | (g[:, 1] == floor)
+        if not on.any():
+            continue
+        idx = np.nonzero(on)[0]
+        dim = con.dim[idx]
+        if pyramid and (dim == 3).all():  # the normal force is the sum of the pyramid's 4 edge forces
+            fn = d.efc_force[con.efc_address[idx][:, None] + edges].sum(axis=1)
+        else:
+            fn = np.empty(len(idx))
+            for j, i in enumerate(idx):
+                mj.mj_contactForce(m, d, int(i), f6)
+                fn[j] = f6[0]
+        keep = fn >= MIN_FORCE_N
+        if not keep.all():
+            if not keep.any():
+                continue
+            idx, fn = idx[keep], fn[keep]
+        other_geom = np.where(g[idx, 0] == floor, g[idx, 1], g[idx, 0])
+        pos = con.pos[idx]
+        total = fn.sum()
+        force[k] = total
+        cop[k, :2] = (fn @ pos[:, :2]) * (1e3 / total)
+        cop[k, 2] = 0.0
+        s = sole_index[other_geom]
+        contact[k, s[s >= 0]] = True
+        if (s < 0).any():
+            others[k] = pos[s < 0, :2] * 1e3
+    wall = _time.perf_counter() - wall
+    R = xmat.reshape(K, 3, 3)
+    up_z = R[:, 2, :] @ sm.up_local
+    tilt = np.degrees(np.arccos(np.clip(up_z, -1.0, 1.0)))
+    Tw = np.zeros((K, 4, 4))
+    Tw[:, :3, :3], Tw[:, :3, 3], Tw[:, 3, 3] = R, xpos * 1e3, 1.0
+    pelvis = sites[:, sm.pelvis_site] * 1e3
+    feet = sites[:, sm.foot_sites] * 1e3
+    corners = sites[:, sm.corner_sites.reshape(-1), :2] * 1e3
+    qm = qpos[:, sm.qadr]
+    tau = afrc[:, sm.act] - sm.damping * qvel[:, sm.dadr]
+    corner_mask = np.repeat(contact, 4, axis=1)
+    margin = margins_batch(corners, corner_mask, np.nan_to_num(cop[:, :2]))
+    margin[np.isnan(cop[:, 0])] = np.nan
+    for k, pts in others.items():  # support on hands, knees or the body: the slow path
+        P = np.vstack([corners[k][corner_mask[k]], pts])
+        margin[k] = signed_margin(P[hull_2d(P)], cop[k, :2]) if len(P) >= 3 else np.nan
+    qm = np.degrees(qm)
+    res = SimResult(
+        np.arange(1, K + 1) * dt,
+        tilt,
+        pelvis,
+        Tw,
+        qm,
+        target,
+        _window_mean(tau, max(1, round(TORQUE_WINDOW_S / dt))),
+        cop,
+        margin,
+        contact,
+        feet,
+        force,
+        list(sm.feet),
+        list(sm.robot.motor_ids),
+    )
+    res.report = summarise(res, start, wall, sm.stand_height_mm, sm.front_local)
+    return res
+
+
+def _window_mean(x: np.ndarray, w: int) -> np.ndarray:
+    """Trailing moving average over ``w`` rows (shorter at the start)."""
+    c = np.cumsum(np.vstack([np.zeros((1, x.shape[1])), x]), axis=0)
+    idx = np.arange(1, len(x) + 1)
+    lo = np.maximum(0, idx - w)
+    return (c[idx] - c[lo]) / (idx - lo)[:, None]
+
+
+def _slip(res: SimResult, lift_ticks: int) -> float:
+    worst = 0.0
+    for i in range(len(res.feet)):
+        anchor = None
+        off = lift_ticks
+        for k in range(len(res.t_s)):
+            if res.feet_contact[k, i]:
+                if anchor is None or off >= lift_ticks:
+                    anchor = res.feet_mm[k, i, :2].copy()
+                off = 0
+                worst = max(worst, float(np.linalg.norm(res.feet_mm[k, i, :2] - anchor)))
+            else:
+                off += 1
+    return worst
+
+
+def _turn(res: SimResult, front_local: np.ndarray) -> float:
+    """Heading change of the torso's front on the floor, first tick to last (degrees, + = left)."""
+    f0 = res.T_world_torso[0, :3, :3] @ front_local
+    f1 = res.T_world_torso[-1, :3, :3] @ front_local
+    a = np.degrees(np.arctan2(f1[1], f1[0]) - np.arctan2(f0[1], f0[0]))
+    return float((a + 180.0) % 360.0 - 180.0)
+
+
+def summarise(
+    res: SimResult, start: str, wall_s: float, stand_mm: float, front_local: np.ndarray | None = None
+) -> dict[str, Any]:
+    """The report: the contract keys of ``bioloidctl sim`` (``docs/simulation.md``)."""
+    t = res.t_s
+    dt = float(t[1] - t[0]) if len(t) > 1 else float(t[0])
+    down = (res.tilt_deg > FALL_TILT_DEG) & (res.pelvis_mm[:, 2] < DOWN_HEIGHT * stand_mm)
+    fell_at = None
+    was_up = start == "stand"
+    for k in range(len(t)):
+        if not down[k]:
+            was_up = True
+        elif was_up:
+            fell_at = float(t[k])
+            break
+    up_at_end = bool(res.tilt_deg[-1] < UPRIGHT_TILT_DEG and not down[-1])
+    fell = fell_at is not None or bool(down[-1])
+    if fell and fell_at is None:
+        fell_at = 0.0
+    zm = res.zmp_margin_mm
+    max_tau = np.abs(res.torque_nm).max(axis=0)
+    sim_s = float(t[-1])
+    return {
+        "fell": bool(fell),
+        "fell_at_s": fell_at,
+        "upright_at_end": up_at_end,
+        "start": start,
+        "max_tilt_deg": float(res.tilt_deg.max()),
+        "pelvis_height_mm": [float(res.pelvis_mm[:, 2].min()), float(res.pelvis_mm[:, 2].max())],
+        "travel_mm": (res.pelvis_mm[-1, :2] - res.pelvis_mm[0, :2]).tolist(),
+        "turn_deg": _turn(res, np.array([1.0, 0.0, 0.0]) if front_local is None else front_local),
+        "foot_slip_mm": _slip(res, max(1, round(LIFT_S / dt))),
+        "zmp_margin_mm": None if np.isnan(zm).all() else float(np.nanmin(zm)),
+        "zmp_margin_p5_mm": None if np.isnan(zm).all() else float(np.nanpercentile(zm, 5)),
+        "max_torque_nm": {str(m): float(v) for m, v in zip(res.motor_ids, max_tau)},
+        "overload_ids": [m for m, v in zip(res.motor_ids, max_tau) if v > AX12A.continuous_torque_nm],
+        "continuous_torque_nm": AX12A.continuous_torque_nm,
+        "sim_seconds": sim_s,
+        "realtime_factor": sim_s / wall_s if wall_s > 0 else None,
+    }
+
+
+__all__ = ["CONTROL_DT_S", "FALL_TILT_DEG", "SimResult", "simulate", "summarise"]

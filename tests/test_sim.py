@@ -1,0 +1,247 @@
+"""MJCF export and MuJoCo simulation (#12): the model as MuJoCo loads it, a Menagerie-style
+stability test, and ``bioloidctl sim`` end to end."""
+
+from __future__ import annotations
+
+import json
+import math
+
+import numpy as np
+import pytest
+from conftest import data_file
+
+mujoco = pytest.importorskip("mujoco", reason="the sim extra (mujoco) is not installed")
+
+REPORT_KEYS = {
+    "fell",
+    "fell_at_s",
+    "max_tilt_deg",
+    "pelvis_height_mm",
+    "travel_mm",
+    "foot_slip_mm",
+    "zmp_margin_mm",
+    "max_torque_nm",
+    "overload_ids",
+    "sim_seconds",
+    "realtime_factor",
+}
+OFFICIAL = "motions/bio_prm_humanoidtypea_en.mtn"
+
+
+@pytest.fixture(scope="module")
+def exported(tmp_path_factory):
+    from conftest import run
+
+    d = tmp_path_factory.mktemp("mjcf")
+    r = run("convert", "-o", str(d / "robot.xml"))
+    assert r.code == 0, r.err
+    return d, json.loads(r.out)
+
+
+def test_mjcf_has_what_the_issue_lists(exported, robot):
+    d, out = exported
+    assert out["scene"] == str(d / "scene.xml") and (d / "robot_meshes").is_dir()
+    m = mujoco.MjModel.from_xml_path(str(d / "robot.xml"))
+    s = mujoco.MjModel.from_xml_path(str(d / "scene.xml"))  # the scene includes the robot
+    assert s.nbody == m.nbody and s.nu == m.nu == 18
+    assert m.jnt_type[0] == mujoco.mjtJoint.mjJNT_FREE and m.nq == 7 + 18
+    from bioloidctl.scene.links import joint_name
+    from bioloidctl.scene.mjcf import AX12A
+
+    lim = np.radians(robot.limits_deg())
+    for j, mid in enumerate(robot.motor_ids):
+        jt = m.joint(joint_name(robot, mid))
+        assert jt.type[0] == mujoco.mjtJoint.mjJNT_HINGE
+        np.testing.assert_allclose(jt.range, lim[j], atol=1e-8)
+        a = m.actuator(joint_name(robot, mid))
+        np.testing.assert_allclose(a.forcerange, [-1.5, 1.5])
+        np.testing.assert_allclose(a.ctrlrange, lim[j], atol=1e-8)
+        assert a.gainprm[0] == pytest.approx(AX12A.kp) and a.biasprm[1] == pytest.approx(-AX12A.kp)
+        assert m.dof_damping[jt.dofadr[0]] == pytest.approx(AX12A.damping)
+        assert m.dof_armature[jt.dofadr[0]] == pytest.approx(AX12A.armature)
+        assert m.dof_frictionloss[jt.dofadr[0]] == pytest.approx(AX12A.frictionloss_nm)
+    # the numbers of docs/simulation.md: 1.5 N·m at 32 units of 0.293°; 1.5 N·m at 59 rpm
+    assert AX12A.kp == pytest.approx(1.5 / math.radians(32 * 300 / 1023))
+    assert AX12A.damping == pytest.approx(1.5 / (59 * 2 * math.pi / 60))
+    # inertials from the mass model (the visual meshes weigh nothing)
+    assert m.body_mass.sum() == pytest.approx(1.9144, abs=1e-4)
+    assert {m.geom(i).name for i in range(m.ngeom)} >= {"floor", "r_foot_sole", "l_foot_sole"}
+    sole = m.geom("r_foot_sole")
+    assert sole.type[0] == mujoco.mjtGeom.mjGEOM_BOX
+    np.testing.assert_allclose(sorted(2000 * sole.size), [6, 56, 93], atol=1e-6)
+    assert m.key("init") is not None
+
+
+def test_mjcf_kinematics_and_mass_equal_ours(robot, rng):
+    from bioloidctl import kinematics
+    from bioloidctl.scene import mjcf
+    from bioloidctl.scene.links import joint_name
+
+    tree = kinematics.tree_of(robot)
+    m = mujoco.MjModel.from_xml_string(mjcf.dumps(robot, tree)[0])
+    d = mujoco.MjData(m)
+    lim = robot.limits_deg()
+    for _ in range(5):
+        q = rng.uniform(lim[:, 0], lim[:, 1])
+        d.qpos[:7] = [0, 0, 0, 1, 0, 0, 0]  # the root at the origin: world = root part frame
+        for j, mid in enumerate(robot.motor_ids):
+            d.qpos[m.joint(joint_name(robot, mid)).qposadr[0]] = math.radians(q[j])
+        mujoco.mj_forward(m, d)
+        T_root_world = np.linalg.inv(tree.parts[0].T)
+        W = tree.world_poses(["r_foot", "l_hand", "pelvis"], np.radians(q))
+        for name, T in W.items():
+            np.testing.assert_allclose(d.site(name).xpos * 1e3, (T_root_world @ T)[:3, 3], atol=1e-6)
+        com = kinematics.mass_of(robot).com_world(q[None])[0]
+        np.testing.assert_allclose(d.subtree_com[1] * 1e3, T_root_world[:3, :3] @ com + T_root_world[:3, 3], atol=1e-6)
+
+
+def test_mjcf_stands_ten_seconds_at_init(exported):
+    """Menagerie's test: load, reset to the keyframe, step 10 s: no warning, no drift."""
+    d_, _ = exported
+    m = mujoco.MjModel.from_xml_path(str(d_ / "robot.xml"))
+    d = mujoco.MjData(m)
+    mujoco.mj_resetDataKeyframe(m, d, m.key("init").id)
+    assert np.allclose(d.qpos, m.qpos0)  # the default state is the init pose too
+    z0 = d.qpos[2]
+    mujoco.mj_step(m, d, round(1.0 / m.opt.timestep))
+    p1 = d.qpos[:7].copy()
+    mujoco.mj_step(m, d, round(9.0 / m.opt.timestep))
+    assert all(w.number == 0 for w in d.warning)
+    assert np.isfinite(d.qpos).all()
+    assert abs(d.qpos[2] - z0) < 0.002  # settles less than 2 mm into its servos
+    assert np.linalg.norm(d.qpos[:3] - p1[:3]) < 1e-4  # and then does not move
+    assert np.abs(d.qpos[3:7] - p1[3:7]).max() < 1e-4
+    np.testing.assert_allclose(d.qpos[7:], m.key("init").qpos[7:], atol=math.radians(1.0))
+
+
+def test_sim_pose_init_stands_and_ankles_forward_fall(cli):
+    r = cli("sim", "pose", "--pose", "init", "--seconds", "3")
+    assert r.code == 0, r.err
+    rep = json.loads(r.out)
+    assert REPORT_KEYS <= rep.keys()
+    assert rep["fell"] is False and rep["fell_at_s"] is None
+    assert rep["max_tilt_deg"] < 5 and rep["overload_ids"] == [] and rep["sim_seconds"] == pytest.approx(3.0)
+    lo, hi = rep["pelvis_height_mm"]
+    assert 200 < lo <= hi < 220 and rep["zmp_margin_mm"] > 15
+    assert set(rep["max_torque_nm"]) == {str(i) for i in range(1, 19)}
+    r = cli("sim", "pose", "--pose", "init", "--angles", "15=40,16=-40", "--seconds", "3")
+    assert r.code == 0, r.err
+    rep = json.loads(r.out)
+    assert rep["fell"] is True and 0 < rep["fell_at_s"] < 2 and rep["max_tilt_deg"] > 60
+    assert rep["travel_mm"][0] > 50  # it falls on its face
+
+
+def test_sim_refuses_bad_starts(cli):
+    r = cli("sim", "pose", "--pose", "init", "--angles", "9=30,10=-30")
+    assert r.code == 1 and r.out == ""
+    assert r.err.strip().count("\n") == 0 and "self-collision" in r.err and "knee" in r.err
+    r = cli("sim", "pose", "--pose", "init", "--angles", "13=-150")
+    assert r.code == 1 and "out of limits" in r.err and "id 13" in r.err
+    r = cli("sim", "pose", "--seconds", "nan")
+    assert r.code == 2 and r.out == ""
+    r = cli("sim", "pose", "--start", "sideways")
+    assert r.code == 2 and "stand, prone, supine" in r.err
+
+
+def test_no_mujoco_names_the_extra(tmp_path):
+    import subprocess
+    import sys
+
+    (tmp_path / "mujoco.py").write_text("raise ImportError('blocked for the test')\n")
+    env = {"PYTHONPATH": str(tmp_path), "PATH": "/usr/bin:/bin"}
+    p = subprocess.run(
+        [sys.executable, "-m", "bioloidctl", "sim", "pose"], capture_output=True, text=True, env=env, timeout=60
+    )
+    assert p.returncode == 2 and p.stdout == ""
+    assert "bioloidctl[sim]" in p.stderr and p.stderr.strip().count("\n") == 0
+
+
+def test_unstable_physics_is_an_error_not_a_result(robot):
+    from bioloidctl import sim
+    from bioloidctl.errors import SimulationError
+    from bioloidctl.model import pose
+    from bioloidctl.sim.run import simulate
+
+    sm = sim.build(robot)
+    sm.model.opt.timestep = 0.5  # far beyond what the servos' stiffness allows
+    sm.model.opt.integrator = mujoco.mjtIntegrator.mjINT_EULER
+    q = pose.named_pose(robot, "init")
+    with pytest.raises(SimulationError, match="unstable"):
+        simulate(sm, np.tile(q, (200, 1)) + np.linspace(0, 30, 200)[:, None])
+
+
+def test_sim_motion_walk_ready_stands_and_walk_travels(cli, tmp_path):
+    f = data_file(OFFICIAL)
+    r = cli("sim", "motion", str(f), "--page", "31")
+    assert r.code == 0, r.err
+    rep = json.loads(r.out)
+    assert REPORT_KEYS <= rep.keys() and rep["fell"] is False and rep["name"] == "Walk Ready"
+    out = tmp_path / "walk"
+    r = cli("sim", "motion", str(f), "--page", "32", "--loops", "3", "-o", str(out))
+    assert r.code == 0, r.err
+    rep = json.loads(r.out)
+    assert rep["fell"] is False and rep["pages"][:6] == [32, 33, 38, 39, 36, 37] and rep["pages"][-2:] == [42, 43]
+    assert rep["travel_mm"][0] > 150 and abs(rep["travel_mm"][1]) < 60
+    files = {p.rsplit("/", 1)[1] for p in rep["files"]}
+    assert files == {"page32.json", "page32.jsonl", "page32.png", "page32.glb"}
+    lines = (out / "page32.jsonl").read_text().splitlines()
+    assert len(lines) == round(rep["sim_seconds"] / 0.008)
+    rec = json.loads(lines[100])
+    assert {"t_s", "tilt_deg", "pelvis_mm", "support", "zmp_mm", "angles_deg", "torque_nm"} <= rec.keys()
+    assert (out / "page32.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    from test_scene import glb_json
+
+    doc = glb_json((out / "page32.glb").read_bytes())
+    paths = {c["target"]["path"] for c in doc["animations"][0]["channels"]}
+    assert paths == {"rotation", "translation"}  # joints turn and the root travels
+
+
+def test_sim_glb_is_valid_gltf(tmp_path, cli):
+    from test_scene import validate_gltf
+
+    r = cli("sim", "pose", "--pose", "init", "--seconds", "0.5", "-o", str(tmp_path))
+    assert r.code == 0, r.err
+    issues = validate_gltf(tmp_path / "pose.glb")
+    assert issues["numErrors"] == 0, issues["messages"][:5]
+
+
+def test_dask_engine_equals_local(cli):
+    pytest.importorskip("dask.distributed", reason="dask[distributed] is not installed")
+    f = data_file(OFFICIAL)
+    args = ["sim", "motion", str(f), "--page", "31", "--page", "25", "--page", "1", "--format", "jsonl"]
+    a = cli(*args)
+    b = cli(*args, "--engine", "dask", "--workers", "2")
+    assert a.code == 0 and b.code == 0, a.err + b.err
+    ra = [json.loads(x) for x in a.out.splitlines()]
+    rb = [json.loads(x) for x in b.out.splitlines()]
+    assert [r["page"] for r in ra] == [31, 25, 1]
+    for x, y in zip(ra, rb):
+        x.pop("realtime_factor"), y.pop("realtime_factor")
+        assert x == y
+
+
+def test_lying_starts_are_placed_on_the_floor(robot):
+    from bioloidctl import sim
+    from bioloidctl.model import pose
+
+    sm = sim.build(robot)
+    q = pose.named_pose(robot, "init")
+    d = mujoco.MjData(sm.model)
+    for start, sign in (("prone", -1), ("supine", 1)):
+        d.qpos[:] = sm.qpos(q, start)
+        mujoco.mj_kinematics(sm.model, d)
+        assert sm.lowest_point(d) == pytest.approx(0.002, abs=1e-9)
+        R = d.xmat[sm.torso].reshape(3, 3)
+        front = R @ (robot_front := sm.tree.parts[0].T[:3, :3].T @ np.array([1.0, 0, 0]))
+        assert front[2] == pytest.approx(sign, abs=1e-9), robot_front
+        assert np.linalg.det(R) == pytest.approx(1.0)
+
+
+def test_sequence_loops_plays_the_walk_as_the_controller(robot):
+    from bioloidctl.motion import mtn, playback
+
+    m = mtn.load(data_file(OFFICIAL))
+    nums = [p.number for p in playback.sequence_loops(m, 32, 2)]
+    assert nums == [32, 33, 38, 39, 36, 37, 38, 39, 36, 37, 42, 43]
+    assert [p.number for p in playback.sequence_loops(m, 32, 1, take_exit=False)] == [32, 33, 38, 39, 36, 37]
+    assert [p.number for p in playback.sequence_loops(m, 31, 5)] == [31]
