@@ -31,6 +31,7 @@ test: $(BIN)/bioloidctl
 bench: $(BIN)/bioloidctl
 	$(BIN)/python benchmarks/fk.py
 	$(BIN)/python benchmarks/com.py
+	$(BIN)/python benchmarks/sim.py
 
 clean:
 	rm -rf $(VENV) build dist .pytest_cache .ruff_cache

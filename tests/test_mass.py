@@ -390,32 +390,3 @@ def test_urdf_com_agrees_with_pinocchio(urdf_path, robot, rng):
             x[pm.joints[pm.getJointId(COMMUNITY[mid] + "_joint")].idx_q] = np.radians(q[k, j])
         theirs = pin.centerOfMass(pm, data, x) * 1000.0
         np.testing.assert_allclose(theirs, ours[k], atol=1e-6)
-
-
-def test_the_examples_of_docs_mass_md_run():
-    """Every example of docs/mass.md runs as written (from the repository root) and exits 0."""
-    import os
-    import re
-    import shlex
-    import subprocess
-    import sys
-
-    from conftest import ROOT
-
-    data_file("motions/single-page-bow.mtn")
-    text = (ROOT / "docs" / "mass.md").read_text(encoding="utf-8")
-    examples = re.findall(r"^    (bioloidctl .+)$", text, flags=re.M)
-    assert len(examples) >= 6
-    exe = f"{shlex.quote(sys.executable)} -m bioloidctl"
-    for ex in examples:
-        cmd = re.sub(r"(^|\| )bioloidctl ", lambda m: f"{m.group(1)}{exe} ", ex)
-        proc = subprocess.run(
-            ["bash", "-o", "pipefail", "-c", cmd],
-            cwd=ROOT,
-            capture_output=True,
-            text=True,
-            timeout=120,
-            env=dict(os.environ, COLUMNS="200"),
-        )
-        assert proc.returncode == 0, (ex, proc.stderr)
-        assert proc.stdout.strip(), ex

@@ -8,6 +8,7 @@ import math
 
 import numpy as np
 import pytest
+
 from conftest import data_file
 
 mujoco = pytest.importorskip("mujoco", reason="the sim extra (mujoco) is not installed")
