@@ -14,6 +14,7 @@ from .motion import motion_app
 from .rpy import rpy_command
 from .servo import servo_app
 from .sim import sim_app
+from .walk import walk_command
 from .workspace import workspace_command
 
 app = typer.Typer(
@@ -47,6 +48,7 @@ app.command("rpy")(rpy_command)
 app.command("com")(com_command)
 app.command("convert")(convert_command)
 app.command("workspace")(workspace_command)
+app.command("walk")(walk_command)
 app.add_typer(servo_app, name="servo")
 app.add_typer(motion_app, name="motion")
 app.add_typer(sim_app, name="sim")

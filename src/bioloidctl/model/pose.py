@@ -10,7 +10,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..ax12 import deg_from_position, position_from_deg
+from ..ax12 import DEG_PER_UNIT, deg_from_position, position_from_deg
 from ..errors import JointLimitError, UsageError
 from .robot import POSITION_MAX, POSITION_MIN, Robot
 
@@ -159,19 +159,35 @@ def from_record(robot: Robot, record: object, where: str) -> np.ndarray:
     """A pose record of a batch → ``(n,)`` degrees.
 
     Accepted: ``{"angles_deg": {"1": -45, …}}`` (ids not given = 0) or a list of n values;
-    ``{"positions": {"1": 205, …}}`` (ids not given = 512) or a list; ``{"pose": "init"}``.
+    ``{"positions": {"1": 205, …}}`` (ids not given = 512) or a list; ``{"pose": "init"}``; both
+    ``angles_deg`` and ``positions`` (as ``walk`` writes them) when they agree to half a unit.
     """
     if not isinstance(record, dict):
         raise UsageError("a pose line must be a JSON object", where=where)
     keys = [k for k in ("angles_deg", "positions", "pose") if k in record]
+    if keys == ["angles_deg", "positions"]:  # a walk or servo record carries both: they must agree
+        q = _record_values(robot, record, "angles_deg", where)
+        p = _record_values(robot, record, "positions", where)
+        if np.abs(q - p).max() > DEG_PER_UNIT * 0.5 + 1e-3:  # half a unit, and printed digits
+            j = int(np.argmax(np.abs(q - p)))
+            raise UsageError(
+                f'"angles_deg" and "positions" disagree on id {robot.motor_ids[j]} ({q[j]:.3f}° vs {p[j]:.3f}°)',
+                where=where,
+            )
+        return q
     if len(keys) != 1:
         raise UsageError('a pose line needs exactly one of "angles_deg", "positions", "pose"', where=where)
     key = keys[0]
-    val = record[key]
     if key == "pose":
+        val = record[key]
         if not isinstance(val, str):
             raise UsageError('"pose" must be a name such as "init"', where=where)
         return named_pose(robot, val)
+    return _record_values(robot, record, key, where)
+
+
+def _record_values(robot: Robot, record: dict, key: str, where: str) -> np.ndarray:
+    val = record[key]
     n = len(robot.motor_ids)
     if isinstance(val, list):
         if len(val) != n:

@@ -1,0 +1,215 @@
+"""``bioloidctl walk``: a walk of your own from a footstep plan (ZMP preview control + leg IK)."""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+from typing import Optional
+
+import typer
+
+from ..errors import UsageError
+from . import options as opt
+from .common import emit_csv, emit_json, emit_jsonl, err_console, handle_errors
+
+FORMATS = ("jsonl", "json", "csv", "summary")
+
+
+@handle_errors
+def walk_command(
+    steps: Optional[int] = typer.Option(None, "--steps", "-n", help="Number of steps (default 8)."),
+    distance: Optional[float] = typer.Option(
+        None, "--distance", help="Walk this far (mm) in steps of at most --step-length, instead of --steps."
+    ),
+    step_length: float = typer.Option(30.0, "--step-length", help="Forward step (mm; < 0 walks backward)."),
+    lateral: float = typer.Option(0.0, "--lateral", help="Sideways step (mm, + = left)."),
+    turn: float = typer.Option(0.0, "--turn", help="Turn per step (degrees, + = left)."),
+    period: float = typer.Option(0.6, "--period", help="Time of one step (s)."),
+    double_support: float = typer.Option(0.2, "--double-support", help="Share of the period on both feet."),
+    foot_lift: float = typer.Option(20.0, "--foot-lift", help="Swing foot height (mm)."),
+    pelvis_height: float = typer.Option(190.0, "--pelvis-height", help="Pelvis frame over the ground (mm)."),
+    hip_pitch: float = typer.Option(0.0, "--hip-pitch", help="Torso lean forward at the hips (degrees)."),
+    torso_roll: float = typer.Option(0.0, "--torso-roll", help="Torso roll trim (degrees, + = right side down)."),
+    ankle_pitch: float = typer.Option(0.0, "--ankle-pitch", help="Ankle pitch trim (degrees on id 15, mirrored)."),
+    ankle_roll: float = typer.Option(0.0, "--ankle-roll", help="Ankle roll trim (degrees on id 17, mirrored)."),
+    arm_swing: float = typer.Option(0.0, "--arm-swing", help="Arms swing with the other leg's hip pitch × this."),
+    separation: Optional[float] = typer.Option(None, "--separation", help="Feet apart (mm; default: the init pose's)."),
+    lead: str = typer.Option("auto", "--lead", help="Foot that steps first: r, l or auto."),
+    rate: float = typer.Option(100.0, "--rate", help="Samples per second."),
+    preview: float = typer.Option(1.0, "--preview", help="Preview horizon of the controller (s)."),
+    settle: float = typer.Option(1.0, "--settle", help="Hold after the last step (s)."),
+    tolerance: float = typer.Option(0.5, "--tolerance", help="-o .mtn: key-frame tolerance (degrees)."),
+    compliance: int = typer.Option(3, "--compliance", help="-o .mtn / --port: the legs' compliance level 1…7."),
+    out: list[Path] = typer.Option(
+        [], "-o", "--out", help="walk.mtn (RoboPlus pages), walk.glb (animation), a .jsonl/.csv, or a folder (report)."
+    ),
+    fmt: Optional[str] = typer.Option(
+        None, "--format", help="stdout: jsonl (default), json, csv, or summary (default with -o)."
+    ),
+    port: Optional[str] = typer.Option(None, "--port", "-P", help="Play the walk on the servos (serial port or sim://)."),
+    baud: int = typer.Option(1_000_000, "--baud", "-b", help="Baud rate."),
+    torque_on: bool = typer.Option(False, "--torque-on", help="--port: turn the torque on where it is off."),
+    model: Optional[Path] = opt.ModelOpt,
+    limits: Optional[Path] = opt.LimitsOpt,
+    masses: Optional[Path] = opt.MassesOpt,
+) -> None:
+    """Generate a walk: footsteps → ZMP reference → centre of mass by cart-table preview control
+    (Kajita 2003) → cycloid swing feet → leg IK at every sample, checked against the joint
+    limits, the AX-12A's 354°/s and the support polygon. stdout: one JSON line a sample (t_s,
+    angles_deg, positions, pelvis_mm, pelvis_pry_deg, r_foot_mm, l_foot_mm, com_mm, zmp_mm,
+    zmp_ref_mm, support) in the ground frame of the start (x forward, z up, origin between the
+    feet).
+
+    Examples:
+
+      bioloidctl walk --steps 8 --step-length 30 -o walk.mtn
+
+      bioloidctl walk --distance 300 --turn 5 -o report/
+
+      bioloidctl walk --steps 4 | bioloidctl fk --input - --frames r_foot --format jsonl
+    """
+    from ..gait import report as rep
+    from ..gait import walk as W
+    from ..gait.footsteps import steps_for_distance
+
+    if fmt is not None and fmt not in FORMATS:
+        raise UsageError(f"unknown format {fmt!r}; use {', '.join(FORMATS)}", where="--format")
+    if steps is not None and distance is not None:
+        raise UsageError("give --steps or --distance, not both")
+    if not (math.isfinite(tolerance) and 0.05 <= tolerance <= 10):
+        raise UsageError(f"{tolerance} must be in [0.05, 10] degrees", where="--tolerance")
+    if not 1 <= compliance <= 7:
+        raise UsageError(f"{compliance} must be a compliance level 1…7", where="--compliance")
+    if distance is not None:
+        steps, step_length = steps_for_distance(distance, abs(step_length) if step_length else 30.0)
+    params = W.WalkParams(
+        steps=8 if steps is None else steps,
+        step_length_mm=step_length,
+        lateral_mm=lateral,
+        turn_deg=turn,
+        period_s=period,
+        double_support=double_support,
+        foot_lift_mm=foot_lift,
+        pelvis_height_mm=pelvis_height,
+        hip_pitch_deg=hip_pitch,
+        torso_roll_deg=torso_roll,
+        ankle_pitch_deg=ankle_pitch,
+        ankle_roll_deg=ankle_roll,
+        arm_swing=arm_swing,
+        separation_mm=separation,
+        lead=lead,
+        rate_hz=rate,
+        preview_s=preview,
+        settle_s=settle,
+    )
+    robot = opt.load_model(model, limits, masses)
+    w = W.generate(robot, params)
+    files: list[str] = []
+    summary = dict(w.summary)
+    for o in out:
+        ext = o.suffix.lower()
+        if ext == ".mtn":
+            summary["mtn"] = rep.write_mtn(w, o, tolerance, compliance)
+            files.append(str(o))
+        elif ext in (".glb", ".gltf"):
+            rep.write_glb(w, o)
+            files.append(str(o))
+        elif ext in (".jsonl", ".csv", ".json"):
+            _write_samples(w, o, ext[1:])
+            files.append(str(o))
+        elif ext == "":
+            files += rep.write_report(w, o, tolerance)
+        else:
+            raise UsageError(
+                f"unknown output type {ext!r}; use .mtn, .glb, .gltf, .jsonl, .csv, .json or a folder", where="-o"
+            )
+    if port is not None:
+        _play(w, port, baud, compliance, torque_on, tolerance)
+    if files:
+        summary["files"] = files
+    fmt = fmt or ("summary" if out or port else "jsonl")
+    if fmt == "summary":
+        emit_json(summary)
+    elif fmt == "jsonl":
+        emit_jsonl(w.records())
+    elif fmt == "json":
+        emit_json(list(w.records()))
+    else:
+        header, rows = _csv(w)
+        emit_csv(header, rows)
+
+
+def _csv(w):
+    ids = w.robot.motor_ids
+    header = ["t_s", "support"] + [f"q{i}_deg" for i in ids] + [
+        f"{a}_{c}_mm" for a in ("pelvis", "r_foot", "l_foot", "com", "zmp") for c in "xyz"
+    ] + ["zmp_ref_x_mm", "zmp_ref_y_mm"]
+    rows = []
+    for k in range(len(w.t_s)):
+        rows.append(
+            [float(w.t_s[k]), str(w.support[k]), *w.q_deg[k].round(4).tolist(), *w.T_ground_pelvis[k, :3, 3].tolist(),
+             *w.feet["r"][k, :3, 3].tolist(), *w.feet["l"][k, :3, 3].tolist(), *w.com[k].tolist(), *w.zmp[k].tolist(),
+             *w.zmp_ref[k].tolist()]
+        )
+    return header, rows
+
+
+def _write_samples(w, path: Path, kind: str) -> None:
+    import csv
+    import io
+    import json
+
+    from ..fileio import write_atomic
+
+    if kind == "jsonl":
+        data = "".join(json.dumps(r) + "\n" for r in w.records())
+    elif kind == "json":
+        data = json.dumps(list(w.records())) + "\n"
+    else:
+        buf = io.StringIO()
+        header, rows = _csv(w)
+        wr = csv.writer(buf, lineterminator="\n")
+        wr.writerow(header)
+        wr.writerows(rows)
+        data = buf.getvalue()
+    write_atomic(path, data.encode())
+
+
+def _play(w, port: str, baud: int, compliance: int, torque_on: bool, tolerance: float) -> None:
+    from ..errors import ServoError
+    from ..gait import report as rep
+    from ..motion import play, playback
+    from ..servo.bus import Bus
+    from ..servo.transport import open_transport
+
+    pages, _ = rep.pages_of(w, tolerance, compliance)
+    ids = list(w.robot.motor_ids)
+    bus = Bus(open_transport(port, baud))
+    try:
+        off = play.torque_off(bus, ids)
+        if off:
+            if not torque_on:
+                raise ServoError(
+                    f"torque is off on ids {', '.join(map(str, off))}: nothing moved; --torque-on turns it on first",
+                    where=port,
+                )
+            err_console.print(f"note: turning the torque on for ids {', '.join(map(str, off))}", markup=False)
+            bus.torque(off, True)
+        present = play.present_positions(bus, ids)
+        first = playback.schedule(pages)[0].end
+        segs = playback.schedule(pages, start=play.start_row(present, first))
+        slopes = {pg.number: {i: 2 ** pg.compliance[i] for i in ids} for pg in pages}
+        err_console.print(
+            f"walking {w.summary['distance_mm']:.0f} mm in {segs[-1].t_end:.1f} s (the first move takes "
+            f"{segs[0].move_s:.1f} s from where the servos are)",
+            markup=False,
+        )
+        play.play(bus, segs, ids, slopes)
+    except KeyboardInterrupt:
+        err_console.print("stopped: the servos hold their last goal", markup=False)
+        raise typer.Exit(130) from None
+    finally:
+        bus.close()
+
+
+__all__ = ["walk_command"]

@@ -1,0 +1,182 @@
+"""A walk's files: the RoboPlus pages, the GLB animation with root motion, the samples, and the
+report folder (plots of the ZMP against its reference inside the support polygons, the CoM and
+the feet; the numbers)."""
+
+from __future__ import annotations
+
+import io
+import json
+import os
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from ..fileio import write_atomic
+from .walk import Walk
+
+#: the walk pages' compliance level for the leg servos (slope 2**3 = 8): the stiff position servo
+#: the plan assumes; the arms keep the factory level 5 (docs/walk.md)
+LEG_COMPLIANCE = 3
+ARM_COMPLIANCE = 5
+
+
+def pages_of(w: Walk, tol_deg: float = 0.5, leg_compliance: int = LEG_COMPLIANCE):
+    """The walk as RoboPlus pages (numbered from 1, linked) and the replay's error."""
+    from ..motion import keyframes
+
+    p = w.params
+    name = f"walk {p.steps}x{p.step_length_mm:g}mm"
+    pages, info = keyframes.to_pages(w.t_s, w.q_deg, w.robot.motor_ids, name, tol_deg)
+    comp = [ARM_COMPLIANCE] * 26
+    for i in range(7, 19):
+        comp[i] = leg_compliance
+    from dataclasses import replace
+
+    pages = [replace(pg, compliance=tuple(comp)) for pg in pages]
+    return pages, info
+
+
+def write_mtn(w: Walk, path: str | os.PathLike[str], tol_deg: float = 0.5, leg_compliance: int = LEG_COMPLIANCE):
+    from ..motion import keyframes, mtn
+
+    pages, info = pages_of(w, tol_deg, leg_compliance)
+    mtn.write(keyframes.motion_of(pages, w.robot.motor_ids), path)
+    return info
+
+
+def write_glb(w: Walk, path: str | os.PathLike[str], fps: float = 30.0) -> None:
+    """The walk animated, the robot travelling over the ground (root motion from the pelvis)."""
+    from ..kinematics import tree_of
+    from ..scene import compose as C
+    from ..scene import gltf
+    from ..scene.animate import joint_animation, with_root_motion
+
+    tree = tree_of(w.robot)
+    step = max(1, round(w.params.rate_hz / fps))
+    k = np.arange(0, len(w.t_s), step)
+    scene = C.compose(w.robot, tree, w.q_deg[0], markers=set())
+    anim = joint_animation(scene, tree, "walk", w.t_s[k], w.q_deg[k])
+    T_world_pelvis = tree.world_poses(["pelvis"], np.zeros(len(w.robot.motor_ids)))["pelvis"]
+    T_g_world = w.T_ground_pelvis[k] @ np.linalg.inv(T_world_pelvis)
+    gltf.write(scene, path, [with_root_motion(anim, scene, T_g_world)])
+
+
+def write_report(w: Walk, out_dir: str | os.PathLike[str], tol_deg: float = 0.5) -> list[str]:
+    """``report.json``, ``report.md``, ``zmp.png`` (top view), ``timeline.png``, ``walk.jsonl``,
+    ``walk.mtn`` and ``walk.glb`` in ``out_dir``."""
+    d = Path(out_dir)
+    d.mkdir(parents=True, exist_ok=True)
+    info = write_mtn(w, d / "walk.mtn", tol_deg)
+    summary = {**w.summary, "mtn": info}
+    write_atomic(d / "walk.jsonl", "".join(json.dumps(r) + "\n" for r in w.records()).encode())
+    write_glb(w, d / "walk.glb")
+    _top_view(w, d / "zmp.png")
+    _timeline(w, d / "timeline.png")
+    write_atomic(d / "report.json", (json.dumps(summary, indent=1) + "\n").encode())
+    write_atomic(d / "report.md", _markdown(w, summary).encode())
+    names = ("report.json", "report.md", "zmp.png", "timeline.png", "walk.jsonl", "walk.mtn", "walk.glb")
+    return [str(d / n) for n in names]
+
+
+def _markdown(w: Walk, s: dict[str, Any]) -> str:
+    p = w.params
+    rows = [
+        ("steps (footfalls)", f"{s['steps']} ({s['footfalls']})"),
+        ("commanded distance", f"{s['distance_mm']:.1f} mm"),
+        ("pelvis travel (x, y)", "{:.1f}, {:.1f} mm".format(*s["pelvis_travel_mm"])),
+        ("speed", f"{s['speed_mm_s']:.1f} mm/s"),
+        ("duration", f"{s['duration_s']:.2f} s"),
+        (
+            "largest ZMP error (whole body / cart-table model)",
+            f"{s['zmp_max_error_mm']:.2f} / {s['zmp_model_max_error_mm']:.2f} mm",
+        ),
+        ("smallest ZMP margin to the support polygon", f"{s['zmp_min_margin_mm']:.1f} mm"),
+        ("CoM height (preview model)", f"{s['com_height_mm']:.1f} mm"),
+        ("fastest joint", f"id {s['max_joint_speed_id']}: {s['max_joint_speed_deg_s']:.0f} °/s (AX-12A: 354 °/s)"),
+        ("stance foot drift", f"{s['stance_slip_mm']:.2e} mm"),
+        ("preview closed loop spectral radius", f"{s['spectral_radius']:.4f}"),
+        (
+            "pages: key frames, replay error",
+            f"{s['mtn']['pages']}: {s['mtn']['keyframes']}, {s['mtn']['max_error_deg']:.2f}°",
+        ),
+    ]
+    head = (
+        f"# Walk report\n\n{p.steps} steps of {p.step_length_mm:g} mm (lateral {p.lateral_mm:g} mm, turn "
+        f"{p.turn_deg:g}°), period {p.period_s:g} s, double support {p.double_support:g}, foot lift "
+        f"{p.foot_lift_mm:g} mm, pelvis {p.pelvis_height_mm:g} mm, hip pitch {p.hip_pitch_deg:g}°, "
+        f"{p.rate_hz:g} Hz.\n\n"
+    )
+    body = "| | |\n|---|---|\n" + "".join(f"| {a} | {b} |\n" for a, b in rows)
+    return head + body + "\n![ZMP and CoM over the feet](zmp.png)\n\n![Timeline](timeline.png)\n"
+
+
+def _plt():
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    return plt
+
+
+def _save(fig, path: Path) -> None:
+    buf = io.BytesIO()
+    fig.savefig(buf, format="png", dpi=90)
+    _plt().close(fig)
+    write_atomic(path, buf.getvalue())
+
+
+def _top_view(w: Walk, path: Path) -> None:
+    plt = _plt()
+    fig, ax = plt.subplots(figsize=(10, 4.5))
+    from ..kinematics import tree_of
+    from ..model import pose as posemod
+
+    tree = tree_of(w.robot)
+    q0 = np.radians(posemod.named_pose(w.robot, "init"))[None]
+    colors = {"r": "tab:red", "l": "tab:blue"}
+    for side in ("r", "l"):
+        names = [f"{side}_foot_p{k}" for k in (1, 2, 4, 3)]  # around the sole
+        rel = tree.relative(names, q0, f"{side}_foot")
+        sole = np.array([rel[n][1][0, :3, 3] for n in names])  # in the sole frame (x left, z fwd)
+        local = np.stack([sole[:, 2], sole[:, 0]], axis=1)  # → ground axes: forward, left
+        for f in [w.plan.start[side]] + [f for f in w.plan.steps if f.side == side]:
+            c, s_ = np.cos(f.yaw), np.sin(f.yaw)
+            P = local @ np.array([[c, s_], [-s_, c]]) + f.xy
+            ax.fill(P[:, 0], P[:, 1], color=colors[side], alpha=0.18, lw=0.8, ec=colors[side])
+    ax.plot(w.zmp_ref[:, 0], w.zmp_ref[:, 1], color="black", lw=1.0, label="ZMP reference")
+    ax.plot(w.zmp[:, 0], w.zmp[:, 1], color="tab:green", lw=1.0, label="ZMP (whole body)")
+    ax.plot(w.com[:, 0], w.com[:, 1], color="tab:orange", lw=1.5, label="CoM")
+    ax.set_aspect("equal")
+    ax.set_xlabel("x mm (forward)")
+    ax.set_ylabel("y mm (left)")
+    ax.set_title("ZMP and CoM over the footprints (red: right foot, blue: left)")
+    ax.legend(loc="upper left", fontsize=8)
+    fig.tight_layout()
+    _save(fig, path)
+
+
+def _timeline(w: Walk, path: Path) -> None:
+    plt = _plt()
+    fig, ax = plt.subplots(4, 1, figsize=(9, 8), sharex=True)
+    t = w.t_s
+    for i, lab in ((0, "x"), (1, "y")):
+        ax[i].plot(t, w.zmp_ref[:, i], color="black", lw=1.0, label="ZMP ref")
+        ax[i].plot(t, w.zmp[:, i], color="tab:green", lw=1.0, label="ZMP")
+        ax[i].plot(t, w.com[:, i], color="tab:orange", lw=1.2, label="CoM")
+        ax[i].set_ylabel(f"{lab} mm")
+    ax[0].legend(fontsize=8, loc="upper left")
+    ax[2].plot(t, w.feet["r"][:, 2, 3], color="tab:red", label="right sole")
+    ax[2].plot(t, w.feet["l"][:, 2, 3], color="tab:blue", label="left sole")
+    ax[2].set_ylabel("foot height mm")
+    ax[2].legend(fontsize=8, loc="upper left")
+    ax[3].plot(t, w.margin_mm, color="tab:green", lw=1.0)
+    ax[3].axhline(0.0, color="grey", lw=0.8)
+    ax[3].set_ylabel("ZMP margin mm")
+    ax[3].set_xlabel("time s")
+    fig.tight_layout()
+    _save(fig, path)
+
+
+__all__ = ["LEG_COMPLIANCE", "pages_of", "write_glb", "write_mtn", "write_report"]

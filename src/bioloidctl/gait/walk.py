@@ -1,0 +1,472 @@
+"""A walk from a footstep plan: the timeline, the ZMP reference, the centre of mass by preview
+control, the swing feet, the pelvis, and the whole body by the closed-form leg IK, every sample
+checked against the joint limits, the AX-12A's speed and the support polygon.
+
+Frames: the ground frame of the start (x forward, y left, z up, origin between the feet). The
+pelvis and soles use the report's axes (x left, y up, z forward), so their upright orientation in
+the ground frame is :data:`R_ALIGN`. The pelvis orientation is yaw ψ about z, then pitch θ about
+its own y (left; + leans forward), then roll φ about its own x (forward): ``Rz(ψ) Ry(θ) Rx(φ)``.
+
+Timeline (``T`` the period of one step, ``d`` the double-support ratio): a hold of
+:data:`HOLD_S` with the ZMP between the feet, a start shift of ``T`` moving it onto the first
+stance foot (cosine profile), then for every footfall a single support of ``(1 − d) T`` (the
+swing foot on a cycloid, lifted by ``foot_lift``) and a double support of ``d T`` (the ZMP moving
+linearly to the foot that landed); after the closing footfall the ZMP returns between the feet
+over ``T`` and the walk holds ``settle`` seconds. The CoM follows from the ZMP by cart-table
+preview control at the height of the walk's nominal pose; the pelvis is then moved (three
+fixed-point passes) so that the whole-body CoM of the mass model follows that CoM.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from ..ax12 import position_from_deg
+from ..errors import BioloidError
+from ..kinematics import mass_of, tree_of
+from ..kinematics.balance import margins_batch, zmp_cart_table
+from ..kinematics.ik import leg_ik
+from ..kinematics.legs import LEG_IDS
+from ..kinematics.solve import leg_solve
+from ..model import pose as posemod
+from ..model.robot import Robot
+from . import footsteps as fsmod
+from .preview import PreviewController
+from .swing import cycloid, lift, smoothstep
+
+#: the upright pelvis/sole axes (x left, y up, z forward) in the ground frame (x fwd, y left, z up)
+R_ALIGN = np.array([[0.0, 0.0, 1.0], [1.0, 0.0, 0.0], [0.0, 1.0, 0.0]])
+HOLD_S = 0.5
+#: the AX-12A's no-load speed at 12 V: 59 rpm
+MAX_SPEED_DEG_S = 59.0 * 6.0
+#: a jump between samples beyond this is a switch of IK branch
+BRANCH_JUMP_DEG = 25.0
+ARM_IDS = {"r": (1, 3, 5), "l": (2, 4, 6)}
+HIP_PITCH = {"r": 11, "l": 12}
+
+
+class WalkError(BioloidError):
+    """A walk that cannot be generated (reach, limits, speed, balance); names the step and why."""
+
+
+@dataclass(frozen=True)
+class WalkParams:
+    """The knobs of a walk (mm, degrees, seconds). ``separation_mm`` ``None``: the init pose's."""
+
+    steps: int = 8
+    step_length_mm: float = 30.0
+    lateral_mm: float = 0.0
+    turn_deg: float = 0.0
+    period_s: float = 0.6
+    double_support: float = 0.2
+    foot_lift_mm: float = 20.0
+    pelvis_height_mm: float = 190.0
+    hip_pitch_deg: float = 0.0
+    torso_roll_deg: float = 0.0
+    ankle_pitch_deg: float = 0.0
+    ankle_roll_deg: float = 0.0
+    arm_swing: float = 0.0
+    separation_mm: float | None = None
+    lead: str = "auto"
+    rate_hz: float = 100.0
+    preview_s: float = 1.0
+    settle_s: float = 1.0
+
+
+@dataclass
+class Walk:
+    """The generated walk, per sample ``(K,)``: ``t_s``; ``q_deg (K, n)`` in the model's motor
+    order; ``T_ground_pelvis (K, 4, 4)``; ``pelvis_pry_deg (K, 3)`` (pitch, roll, yaw);
+    ``feet {side: (K, 4, 4)}`` (soles, from the angles' FK); ``com (K, 3)``; ``zmp (K, 3)``
+    (cart-table ZMP of the whole-body CoM); ``zmp_ref (K, 2)``; ``com_ref (K, 2)``; ``support``
+    (``"r"``, ``"l"``, ``"both"``); ``step`` (the footfall in progress, 0 before the first);
+    ``margin_mm`` (the ZMP's margin to the support polygon). ``summary``: the numbers."""
+
+    params: WalkParams
+    plan: fsmod.Plan
+    robot: Robot
+    t_s: np.ndarray
+    q_deg: np.ndarray
+    T_ground_pelvis: np.ndarray
+    pelvis_pry_deg: np.ndarray
+    feet: dict[str, np.ndarray]
+    com: np.ndarray
+    zmp: np.ndarray
+    zmp_ref: np.ndarray
+    com_ref: np.ndarray
+    support: np.ndarray
+    step: np.ndarray
+    margin_mm: np.ndarray
+    polygons: list[np.ndarray]
+    controller: PreviewController
+    summary: dict[str, Any] = field(default_factory=dict)
+
+    def records(self, digits: int = 4):
+        """One JSON-ready record per sample (the ``walk --format jsonl`` contract keys)."""
+        ids = self.robot.motor_ids
+        pos = position_from_deg(self.q_deg)
+        r = lambda a: np.round(a, digits).tolist()  # noqa: E731
+        q = np.round(self.q_deg, digits)
+        for k in range(len(self.t_s)):
+            yield {
+                "t_s": round(float(self.t_s[k]), 6),
+                "angles_deg": {str(i): float(v) for i, v in zip(ids, q[k])},
+                "positions": {str(i): int(v) for i, v in zip(ids, pos[k])},
+                "pelvis_mm": r(self.T_ground_pelvis[k, :3, 3]),
+                "pelvis_pry_deg": r(self.pelvis_pry_deg[k]),
+                "r_foot_mm": r(self.feet["r"][k, :3, 3]),
+                "l_foot_mm": r(self.feet["l"][k, :3, 3]),
+                "com_mm": r(self.com[k]),
+                "zmp_mm": r(self.zmp[k]),
+                "zmp_ref_mm": r(np.append(self.zmp_ref[k], 0.0)),
+                "support": str(self.support[k]),
+                "step": int(self.step[k]),
+            }
+
+
+# -- helpers -------------------------------------------------------------------------------------
+def _rz(yaw: np.ndarray) -> np.ndarray:
+    c, s = np.cos(yaw), np.sin(yaw)
+    R = np.zeros(np.shape(yaw) + (3, 3))
+    R[..., 0, 0], R[..., 0, 1], R[..., 1, 0], R[..., 1, 1], R[..., 2, 2] = c, -s, s, c, 1.0
+    return R
+
+
+def _ry(a: float) -> np.ndarray:
+    c, s = math.cos(a), math.sin(a)
+    return np.array([[c, 0.0, s], [0.0, 1.0, 0.0], [-s, 0.0, c]])
+
+
+def _rx(a: float) -> np.ndarray:
+    c, s = math.cos(a), math.sin(a)
+    return np.array([[1.0, 0.0, 0.0], [0.0, c, -s], [0.0, s, c]])
+
+
+def _poses(x, y, z, R) -> np.ndarray:
+    T = np.zeros(np.shape(x) + (4, 4))
+    T[..., :3, :3] = R
+    T[..., 0, 3], T[..., 1, 3], T[..., 2, 3], T[..., 3, 3] = x, y, z, 1.0
+    return T
+
+
+def _inv(T: np.ndarray) -> np.ndarray:
+    out = np.zeros_like(T)
+    Rt = np.swapaxes(T[..., :3, :3], -1, -2)
+    out[..., :3, :3] = Rt
+    out[..., :3, 3] = -np.einsum("...ij,...j->...i", Rt, T[..., :3, 3])
+    out[..., 3, 3] = 1.0
+    return out
+
+
+def _where(t: float, step: int) -> str:
+    return f"step {step} (t = {t:.2f} s)" if step else f"the start (t = {t:.2f} s)"
+
+
+# -- the timeline --------------------------------------------------------------------------------
+@dataclass
+class _Timeline:
+    t: np.ndarray
+    feet: dict[str, np.ndarray]  # (K, 4): x, y, z, yaw
+    zmp_ref: np.ndarray  # (K, 2)
+    support: np.ndarray
+    step: np.ndarray
+
+
+def timeline(plan: fsmod.Plan, p: WalkParams) -> _Timeline:
+    """Feet, ZMP reference, support and step per sample at ``p.rate_hz``."""
+    T, d = p.period_s, p.double_support
+    tss, tds = T * (1.0 - d), T * d
+    n_ff = len(plan.steps)
+    total = HOLD_S + T + (n_ff - 1) * T + tss + T + p.settle_s
+    K = round(total * p.rate_hz) + 1
+    t = np.arange(K) / p.rate_hz
+    cur = {s: np.array([f.x, f.y, 0.0, f.yaw]) for s, f in plan.start.items()}
+    feet = {s: np.tile(cur[s], (K, 1)) for s in ("r", "l")}
+    zmp = np.zeros((K, 2))
+    support = np.full(K, "both", dtype="<U4")
+    step = np.zeros(K, dtype=np.int64)
+    mid0 = (cur["r"][:2] + cur["l"][:2]) / 2.0
+    first_stance = "r" if plan.steps[0].side == "l" else "l"
+    zmp[:] = mid0
+    t0 = HOLD_S
+    sel = (t >= t0) & (t < t0 + T)
+    zmp[sel] = mid0 + smoothstep((t[sel] - t0) / T)[:, None] * (cur[first_stance][:2] - mid0)
+    t0 += T
+    for i, fs in enumerate(plan.steps):
+        stance = "r" if fs.side == "l" else "l"
+        last = i == n_ff - 1
+        a, b = cur[fs.side].copy(), np.array([fs.x, fs.y, 0.0, fs.yaw])
+        sel = (t >= t0) & (t < t0 + tss)
+        s = (t[sel] - t0) / tss
+        f = cycloid(s)[:, None]
+        feet[fs.side][sel, 0:2] = a[:2] + f * (b[:2] - a[:2])
+        feet[fs.side][sel, 3] = a[3] + f[:, 0] * (b[3] - a[3])
+        feet[fs.side][sel, 2] = lift(s, p.foot_lift_mm)
+        feet[fs.side][t >= t0 + tss] = b
+        zmp[(t >= t0) & (t < t0 + tss)] = cur[stance][:2]
+        support[sel] = stance
+        step[t >= t0] = i + 1
+        cur[fs.side] = b
+        t1 = t0 + tss
+        if not last:
+            sel = (t >= t1) & (t < t1 + tds)
+            zmp[sel] = cur[stance][:2] + ((t[sel] - t1) / tds)[:, None] * (b[:2] - cur[stance][:2])
+            zmp[t >= t1 + tds] = b[:2]
+            t0 = t1 + tds
+        else:
+            mid = (cur["r"][:2] + cur["l"][:2]) / 2.0
+            sel = (t >= t1) & (t < t1 + T)
+            zmp[sel] = cur[stance][:2] + smoothstep((t[sel] - t1) / T)[:, None] * (mid - cur[stance][:2])
+            zmp[t >= t1 + T] = mid
+    return _Timeline(t, feet, zmp, support, step)
+
+
+# -- the whole body ------------------------------------------------------------------------------
+class _Body:
+    """The robot's legs and mass for the walk: leg IK in the pelvis, the CoM in the pelvis."""
+
+    def __init__(self, robot: Robot, p: WalkParams) -> None:
+        ids = robot.motor_ids
+        need = set(LEG_IDS["r"] + LEG_IDS["l"]) | {1, 2}
+        if not need <= set(ids):
+            raise WalkError("walk needs the Premium type A's leg ids 7–18 and shoulders 1, 2")
+        self.robot, self.ids = robot, ids
+        self.tree, self.mass = tree_of(robot), mass_of(robot)
+        self.lim = robot.limits_deg()
+        self.init = posemod.named_pose(robot, "init")
+        self.col = {i: ids.index(i) for i in ids}
+        self.leg_cols = {s: [self.col[i] for i in LEG_IDS[s]] for s in ("r", "l")}
+        self.trim = np.zeros(len(ids))
+        self.trim[self.col[15]], self.trim[self.col[16]] = p.ankle_pitch_deg, -p.ankle_pitch_deg
+        self.trim[self.col[17]], self.trim[self.col[18]] = p.ankle_roll_deg, -p.ankle_roll_deg
+        self.T_world_pelvis = self.tree.world_poses(["pelvis"], np.zeros(len(ids)))["pelvis"]
+        self.arm_sign = self._arm_signs()
+
+    def _arm_signs(self) -> dict[str, float]:
+        """Per side: the sign that turns the other leg's forward swing into this arm's."""
+        q0 = np.radians(self.init)
+        out = {}
+        fwd = {}
+        for side, hip, frame in (("r", 11, "r_foot"), ("l", 12, "l_foot")):
+            dq = np.zeros_like(q0)
+            dq[self.col[hip]] = 1e-3
+            a = self.tree.relative([frame], np.stack([q0, q0 + dq]), "pelvis")[frame][1][:, :3, 3]
+            fwd[side] = math.copysign(1.0, a[1, 2] - a[0, 2])  # pelvis z is forward
+        for side, sh, frame in (("r", 1, "r_hand"), ("l", 2, "l_hand")):
+            dq = np.zeros_like(q0)
+            dq[self.col[sh]] = 1e-3
+            a = self.tree.relative([frame], np.stack([q0, q0 + dq]), "pelvis")[frame][1][:, :3, 3]
+            other = "l" if side == "r" else "r"
+            out[side] = math.copysign(1.0, a[1, 2] - a[0, 2]) * fwd[other]
+        return out
+
+    def angles(self, T_g_pel: np.ndarray, feet_T: dict[str, np.ndarray], tl: _Timeline, p: WalkParams) -> np.ndarray:
+        K = len(T_g_pel)
+        q = np.tile(self.init, (K, 1))
+        T_pel_g = _inv(T_g_pel)
+        for s in ("r", "l"):
+            Tf = T_pel_g @ feet_T[s]
+            cols = self.leg_cols[s]
+            sol, found, _ = leg_solve(Tf, s, "foot", self.lim[cols], self.init[cols])
+            if not found.all():
+                k = int(np.argmin(found))
+                reach = float(leg_ik(Tf[k], s, "foot").reach_excess_mm)
+                why = (
+                    f"the {'right' if s == 'r' else 'left'} foot is {reach:.1f} mm beyond the leg's reach"
+                    if reach > 0
+                    else f"no solution of the {'right' if s == 'r' else 'left'} leg within the joint limits"
+                )
+                raise WalkError(
+                    f"{_where(tl.t[k], int(tl.step[k]))}: {why} (pelvis height {p.pelvis_height_mm:g} mm,"
+                    f" step {p.step_length_mm:g} mm, lift {p.foot_lift_mm:g} mm)"
+                )
+            q[:, cols] = sol
+        if p.arm_swing:
+            for side, other in (("r", "l"), ("l", "r")):
+                c = self.col[HIP_PITCH[other]]
+                q[:, self.col[1 if side == "r" else 2]] += p.arm_swing * self.arm_sign[side] * (q[:, c] - self.init[c])
+        return q + self.trim
+
+    def com_ground(self, q: np.ndarray, T_g_pel: np.ndarray) -> np.ndarray:
+        c_pel = self.mass.com(q, "pelvis")
+        return np.einsum("kij,kj->ki", T_g_pel[:, :3, :3], c_pel) + T_g_pel[:, :3, 3]
+
+
+def _pelvis_rotation(yaw: np.ndarray, p: WalkParams) -> np.ndarray:
+    return _rz(yaw) @ (_ry(math.radians(p.hip_pitch_deg)) @ _rx(math.radians(p.torso_roll_deg)) @ R_ALIGN)
+
+
+def generate(robot: Robot, p: WalkParams) -> Walk:
+    """Generate and check the walk of ``p`` for ``robot`` (see the module's description)."""
+    _check_params(p)
+    body = _Body(robot, p)
+    sep = p.separation_mm
+    if sep is None:
+        W = body.tree.relative(["r_foot", "l_foot"], np.radians(body.init)[None], "pelvis")
+        sep = float(abs(W["l_foot"][1][0, 0, 3] - W["r_foot"][1][0, 0, 3]))
+    plan = fsmod.plan(p.steps, p.step_length_mm, p.lateral_mm, p.turn_deg, sep, p.lead)
+    tl = timeline(plan, p)
+    K = len(tl.t)
+    feet_T = {s: _poses(f[:, 0], f[:, 1], f[:, 2], _rz(f[:, 3]) @ R_ALIGN) for s, f in tl.feet.items()}
+    yr, yl = tl.feet["r"][:, 3], tl.feet["l"][:, 3]
+    yaw = np.arctan2(np.sin(yr) + np.sin(yl), np.cos(yr) + np.cos(yl))  # the mean heading of the feet
+    R_pel = _pelvis_rotation(yaw, p)
+    # the nominal pose: pelvis over the start feet → the CoM height and its offset from the pelvis
+    T0 = _poses(np.zeros(1), np.zeros(1), np.full(1, p.pelvis_height_mm), R_pel[:1])
+    q0 = body.angles(T0, {s: feet_T[s][:1] for s in feet_T}, tl, p)
+    c0 = body.com_ground(q0, T0)[0]
+    ctl = PreviewController(1.0 / p.rate_hz, float(c0[2]), p.preview_s)
+    states, zmp_model = ctl.run(tl.zmp_ref)  # from rest, the CoM over the first ZMP
+    com_ref = states[:, 0, :]
+    off = np.einsum("kji,j->ki", _rz(yaw)[:, :2, :2], c0[:2])  # the offset, turned with the heading
+    pel_xy = com_ref - off
+    for _ in range(3):
+        T_g_pel = _poses(pel_xy[:, 0], pel_xy[:, 1], np.full(K, p.pelvis_height_mm), R_pel)
+        q = body.angles(T_g_pel, feet_T, tl, p)
+        com = body.com_ground(q, T_g_pel)
+        pel_xy = pel_xy + (com_ref - com[:, :2])
+    T_g_pel = _poses(pel_xy[:, 0], pel_xy[:, 1], np.full(K, p.pelvis_height_mm), R_pel)
+    q = body.angles(T_g_pel, feet_T, tl, p)
+    com = body.com_ground(q, T_g_pel)
+    _check_angles(body, q, tl, p)
+    # the soles as the angles put them (FK), the ZMP of the whole body, the support polygons
+    rel = body.tree.relative(["r_foot", "l_foot"], np.radians(q), "pelvis")
+    feet = {s: T_g_pel @ rel[f"{s}_foot"][1] for s in ("r", "l")}
+    zmp = zmp_cart_table(tl.t, com)
+    corners = _corners(body, feet)
+    mask = np.zeros((K, 8), bool)
+    mask[:, :4] = (tl.support != "l")[:, None]
+    mask[:, 4:] = (tl.support != "r")[:, None]
+    margin = np.empty(K)
+    for sup, cols in (("r", slice(0, 4)), ("l", slice(4, 8)), ("both", slice(0, 8))):
+        sel = tl.support == sup  # one foot's 4 corners, or both feet's 8
+        if sel.any():
+            pts = corners[sel][:, cols, :2]
+            margin[sel] = margins_batch(pts, np.ones(pts.shape[:2], bool), zmp[sel, :2])
+    bad = np.nonzero(margin < 0)[0]
+    if len(bad):
+        k = int(bad[0])
+        raise WalkError(
+            f"{_where(tl.t[k], int(tl.step[k]))}: the ZMP leaves the support polygon by {-margin[k]:.1f} mm"
+            " (lengthen --period or shorten the step)"
+        )
+    polys = [corners[k][mask[k]] for k in range(K)]
+    pry = np.stack([np.full(K, p.hip_pitch_deg), np.full(K, p.torso_roll_deg), np.degrees(yaw)], axis=1)
+    w = Walk(p, plan, robot, tl.t, q, T_g_pel, pry, feet, com, zmp, tl.zmp_ref, com_ref, tl.support, tl.step,
+             margin, polys, ctl)
+    w.summary = _summary(w, zmp_model)
+    return w
+
+
+def _corners(body: _Body, feet: dict[str, np.ndarray]) -> np.ndarray:
+    """Sole corners ``(K, 8, 3)`` in the ground frame (right p1…p4, left p1…p4)."""
+    out = []
+    q0 = np.radians(body.init)[None]
+    for s in ("r", "l"):
+        names = [f"{s}_foot_p{k}" for k in range(1, 5)]
+        rel = body.tree.relative(names, q0, f"{s}_foot")
+        for n in names:
+            c = rel[n][1][0, :3, 3]
+            out.append(np.einsum("kij,j->ki", feet[s][:, :3, :3], c) + feet[s][:, :3, 3])
+    return np.stack(out, axis=1)
+
+
+def _check_params(p: WalkParams) -> None:
+    checks = [
+        ("--period", p.period_s, 0.2, 5.0),
+        ("--double-support", p.double_support, 0.05, 0.9),
+        ("--foot-lift", p.foot_lift_mm, 0.0, 80.0),
+        ("--pelvis-height", p.pelvis_height_mm, 80.0, 260.0),
+        ("--rate", p.rate_hz, 10.0, 1000.0),
+        ("--step-length", p.step_length_mm, -80.0, 80.0),
+        ("--lateral", p.lateral_mm, -60.0, 60.0),
+        ("--turn", p.turn_deg, -45.0, 45.0),
+        ("--hip-pitch", p.hip_pitch_deg, -30.0, 30.0),
+        ("--torso-roll", p.torso_roll_deg, -15.0, 15.0),
+        ("--ankle-pitch", p.ankle_pitch_deg, -15.0, 15.0),
+        ("--ankle-roll", p.ankle_roll_deg, -15.0, 15.0),
+        ("--arm-swing", p.arm_swing, -3.0, 3.0),
+        ("--preview", p.preview_s, 0.1, 3.0),
+        ("--settle", p.settle_s, 0.0, 10.0),
+    ]
+    from ..errors import UsageError
+
+    for name, v, lo, hi in checks:
+        if not (isinstance(v, (int, float)) and math.isfinite(v) and lo <= v <= hi):
+            raise UsageError(f"{v} must be a number in [{lo:g}, {hi:g}]", where=name)
+    if not 1 <= p.steps <= 1000:
+        raise UsageError(f"{p.steps} must be in 1…1000", where="--steps")
+    if p.separation_mm is not None and not (math.isfinite(p.separation_mm) and 40 <= p.separation_mm <= 200):
+        raise UsageError(f"{p.separation_mm} must be a number in [40, 200]", where="--separation")
+
+
+def _check_angles(body: _Body, q: np.ndarray, tl: _Timeline, p: WalkParams) -> None:
+    ids = body.ids
+    lim = body.lim
+    low = q < lim[:, 0] - 1e-6
+    high = q > lim[:, 1] + 1e-6
+    if (low | high).any():
+        k, j = map(int, np.argwhere(low | high)[0])
+        edge = lim[j, 0] if low[k, j] else lim[j, 1]
+        raise WalkError(
+            f"{_where(tl.t[k], int(tl.step[k]))}: id {ids[j]} at {q[k, j]:.2f}° is beyond its limit {edge:g}°"
+            f" by {abs(q[k, j] - edge):.2f}°"
+        )
+    dq = np.abs(np.diff(q, axis=0))
+    if (dq > BRANCH_JUMP_DEG).any():
+        k, j = map(int, np.argwhere(dq > BRANCH_JUMP_DEG)[0])
+        where = _where(tl.t[k + 1], int(tl.step[k + 1]))
+        raise WalkError(f"{where}: id {ids[j]} jumps {dq[k, j]:.1f}° (an IK branch switch)")
+    speed = dq * p.rate_hz
+    if (speed > MAX_SPEED_DEG_S).any():
+        k, j = map(int, np.argwhere(speed > MAX_SPEED_DEG_S)[0])
+        raise WalkError(
+            f"{_where(tl.t[k + 1], int(tl.step[k + 1]))}: id {ids[j]} needs {speed[k, j]:.0f}°/s, "
+            f"{speed[k, j] - MAX_SPEED_DEG_S:.0f}°/s beyond the AX-12A's {MAX_SPEED_DEG_S:.0f}°/s (lengthen --period)"
+        )
+
+
+def _summary(w: Walk, zmp_model: np.ndarray) -> dict[str, Any]:
+    p = w.params
+    err = np.linalg.norm(w.zmp[:, :2] - w.zmp_ref, axis=1)
+    err_model = np.linalg.norm(zmp_model - w.zmp_ref, axis=1)
+    speed = np.abs(np.diff(w.q_deg, axis=0)).max(axis=0) * p.rate_hz
+    j = int(np.argmax(speed))
+    slip = 0.0
+    for s in ("r", "l"):
+        on = w.support == s
+        if not on.any():
+            continue
+        # the stance foot, from one sample of a single support to the next of the same
+        idx = np.nonzero(on)[0]
+        breaks = np.nonzero(np.diff(idx) > 1)[0]
+        for seg in np.split(idx, breaks + 1):
+            P = w.feet[s][seg, :3, 3]
+            slip = max(slip, float(np.linalg.norm(P - P[0], axis=1).max()))
+    travel = w.T_ground_pelvis[-1, :3, 3] - w.T_ground_pelvis[0, :3, 3]
+    walking_s = len(w.plan.steps) * p.period_s
+    return {
+        "steps": p.steps,
+        "footfalls": len(w.plan.steps),
+        "distance_mm": w.plan.distance_mm,
+        "pelvis_travel_mm": travel[:2].tolist(),
+        "duration_s": float(w.t_s[-1]),
+        "speed_mm_s": w.plan.distance_mm / walking_s,
+        "zmp_max_error_mm": float(err.max()),
+        "zmp_model_max_error_mm": float(err_model.max()),
+        "zmp_min_margin_mm": float(np.nanmin(w.margin_mm)),
+        "com_height_mm": float(w.controller.zc),
+        "max_joint_speed_deg_s": float(speed[j]),
+        "max_joint_speed_id": int(w.robot.motor_ids[j]),
+        "stance_slip_mm": slip,
+        "spectral_radius": w.controller.spectral_radius,
+        "samples": len(w.t_s),
+        "rate_hz": p.rate_hz,
+    }
+
+
+__all__ = ["MAX_SPEED_DEG_S", "Walk", "WalkError", "WalkParams", "generate", "timeline"]

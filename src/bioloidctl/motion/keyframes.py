@@ -1,0 +1,112 @@
+"""A sampled joint trajectory as RoboPlus pages: key frames the controller's interpolation turns
+back into the same trajectory.
+
+The trajectory is resampled on RoboPlus' 8 ms grid; key frames are chosen greedily, each as far
+from the last as the straight line between them stays within ``tol_deg`` of every sample (and
+the step time within RoboPlus' 0.072…2.04 s); positions are rounded to AX-12 units. The pages
+play with ``inertial_force`` 0, which makes the controller's move between key frames a straight
+line (``motion/playback.py``), 7 steps a page, linked by ``next``.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ..ax12 import deg_from_position, position_from_deg
+from . import playback
+from .check import TIME_MAX_S, TIME_MIN_S
+from .mtn import MAX_PAGES, MAX_STEPS, N_IDS, Motion, MotionError, Page, Step
+
+TICK_S = 0.008
+
+
+def keyframe_indices(q: np.ndarray, tol_deg: float, min_ticks: int, max_ticks: int) -> list[int]:
+    """Indices into ``q (K, n)`` (one row per tick) of the key frames: 0, …, K − 1."""
+    K = len(q)
+    keys = [0]
+    i = 0
+    while i < K - 1:
+        best = min(i + min_ticks, K - 1)
+        j = best
+        while j < min(i + max_ticks, K - 1):
+            nxt = j + 1
+            u = (np.arange(i, nxt + 1) - i) / (nxt - i)
+            line = q[i] + u[:, None] * (q[nxt] - q[i])
+            if np.abs(line - q[i : nxt + 1]).max() > tol_deg:
+                break
+            j = nxt
+        keys.append(j)
+        i = j
+    return keys
+
+
+def to_pages(
+    t_s: np.ndarray,
+    q_deg: np.ndarray,
+    motor_ids: list[int],
+    name: str,
+    tol_deg: float = 0.5,
+    first_move_s: float = 1.0,
+    compliance: int = 5,
+) -> tuple[list[Page], dict[str, float]]:
+    """Pages (numbered from 1) playing ``q_deg (K, n)`` at times ``t_s (K,)`` (model order, degrees),
+    and how well: ``max_error_deg`` (the controller's replay against the trajectory at its own
+    samples), ``keyframes``. The first step is reached in ``first_move_s`` from wherever the robot
+    is (playback from that step ignores it)."""
+    t = np.asarray(t_s, dtype=np.float64)
+    q = np.asarray(q_deg, dtype=np.float64)
+    grid = np.arange(0.0, t[-1] + 1e-9, TICK_S)
+    qg = np.stack([np.interp(grid, t, q[:, j]) for j in range(q.shape[1])], axis=1)
+    min_ticks = round(TIME_MIN_S / TICK_S)
+    max_ticks = round(TIME_MAX_S / TICK_S)
+    keys = keyframe_indices(qg, tol_deg, min_ticks, max_ticks)
+    if len(keys) > MAX_PAGES * MAX_STEPS:
+        raise MotionError(f"the trajectory needs {len(keys)} key frames, more than 255 pages of 7 steps hold")
+    pos = position_from_deg(qg[keys])
+    steps = []
+    for n, k in enumerate(keys):
+        row = [512] * N_IDS
+        for j, mid in enumerate(motor_ids):
+            if mid < N_IDS:
+                row[mid] = int(pos[n, j])
+        dt = first_move_s if n == 0 else (k - keys[n - 1]) * TICK_S
+        steps.append(Step(tuple(row), 0.0, round(dt / TICK_S) * TICK_S))
+    pages = []
+    chunks = [steps[i : i + MAX_STEPS] for i in range(0, len(steps), MAX_STEPS)]
+    for i, ch in enumerate(chunks):
+        nxt = i + 2 if i + 1 < len(chunks) else 0
+        pages.append(
+            Page(
+                number=i + 1,
+                name=name if i == 0 else "",
+                compliance=(compliance,) * N_IDS,
+                next=nxt,
+                exit=0,
+                repeat=1,
+                speed_rate=1.0,
+                inertial_force=0,
+                steps=tuple(ch),
+            )
+        )
+    # the stated error: replay the pages as the controller does, against the trajectory
+    segs = playback.schedule(pages)
+    tr, pr, _, _ = playback.sample(segs, 1.0 / TICK_S)
+    back = playback.model_angles(motor_ids, pr)
+    m = min(len(tr), len(grid))
+    err = float(np.abs(back[:m] - qg[:m]).max())
+    return pages, {"max_error_deg": err, "keyframes": len(keys), "pages": len(pages), "tolerance_deg": tol_deg}
+
+
+def motion_of(pages: list[Page], enable_ids: list[int]) -> Motion:
+    """A RoboPlus v1.00 file of 255 pages holding ``pages`` first (the rest empty)."""
+    enable = tuple(1 if i in set(enable_ids) else 0 for i in range(N_IDS))
+    allp = list(pages) + [Page(number=k) for k in range(len(pages) + 1, MAX_PAGES + 1)]
+    return Motion(version="1.00", enable=enable, pages=tuple(allp))
+
+
+def deg_of(pages: list[Page], motor_ids: list[int]) -> np.ndarray:
+    """The key frames' angles ``(S, n)`` (degrees)."""
+    return deg_from_position(np.array([[s.positions[i] for i in motor_ids] for p in pages for s in p.steps]))
+
+
+__all__ = ["TICK_S", "deg_of", "keyframe_indices", "motion_of", "to_pages"]
