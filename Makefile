@@ -32,6 +32,7 @@ bench: $(BIN)/bioloidctl
 	$(BIN)/python benchmarks/fk.py
 	$(BIN)/python benchmarks/com.py
 	$(BIN)/python benchmarks/sim.py
+	$(BIN)/python benchmarks/walk.py
 
 clean:
 	rm -rf $(VENV) build dist .pytest_cache .ruff_cache

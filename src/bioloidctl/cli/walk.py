@@ -33,6 +33,9 @@ def walk_command(
     ankle_pitch: float = typer.Option(0.0, "--ankle-pitch", help="Ankle pitch trim (degrees on id 15, mirrored)."),
     ankle_roll: float = typer.Option(0.0, "--ankle-roll", help="Ankle roll trim (degrees on id 17, mirrored)."),
     arm_swing: float = typer.Option(0.0, "--arm-swing", help="Arms swing with the other leg's hip pitch × this."),
+    zmp_inset: float = typer.Option(
+        10.0, "--zmp-inset", help="ZMP reference this far inside each stance foot's centre, toward the middle (mm)."
+    ),
     separation: Optional[float] = typer.Option(None, "--separation", help="Feet apart (mm; default: the init pose's)."),
     lead: str = typer.Option("auto", "--lead", help="Foot that steps first: r, l or auto."),
     rate: float = typer.Option(100.0, "--rate", help="Samples per second."),
@@ -96,6 +99,7 @@ def walk_command(
         ankle_pitch_deg=ankle_pitch,
         ankle_roll_deg=ankle_roll,
         arm_swing=arm_swing,
+        zmp_inset_mm=zmp_inset,
         separation_mm=separation,
         lead=lead,
         rate_hz=rate,

@@ -11,7 +11,9 @@ Timeline (``T`` the period of one step, ``d`` the double-support ratio): a hold 
 :data:`HOLD_S` with the ZMP between the feet, a start shift of ``T`` moving it onto the first
 stance foot (cosine profile), then for every footfall a single support of ``(1 − d) T`` (the
 swing foot on a cycloid, lifted by ``foot_lift``) and a double support of ``d T`` (the ZMP moving
-linearly to the foot that landed); after the closing footfall the ZMP returns between the feet
+linearly to the foot that landed). The ZMP's target on a stance foot is its sole's centre moved
+``zmp_inset`` toward the body's middle: a smaller sideways sway, which in simulation is what
+keeps the walk from rocking over (docs/walk.md); after the closing footfall the ZMP returns between the feet
 over ``T`` and the walk holds ``settle`` seconds. The CoM follows from the ZMP by cart-table
 preview control at the height of the walk's nominal pose; the pelvis is then moved (three
 fixed-point passes) so that the whole-body CoM of the mass model follows that CoM.
@@ -70,6 +72,7 @@ class WalkParams:
     ankle_pitch_deg: float = 0.0
     ankle_roll_deg: float = 0.0
     arm_swing: float = 0.0
+    zmp_inset_mm: float = 10.0
     separation_mm: float | None = None
     lead: str = "auto"
     rate_hz: float = 100.0
@@ -185,6 +188,11 @@ def timeline(plan: fsmod.Plan, p: WalkParams) -> _Timeline:
     K = round(total * p.rate_hz) + 1
     t = np.arange(K) / p.rate_hz
     cur = {s: np.array([f.x, f.y, 0.0, f.yaw]) for s, f in plan.start.items()}
+
+    def zp(side: str, pose: np.ndarray) -> np.ndarray:  # the ZMP target of a stance foot
+        toward = 1.0 if side == "r" else -1.0  # toward the body's middle, in the foot's heading
+        return pose[:2] + p.zmp_inset_mm * toward * np.array([-math.sin(pose[3]), math.cos(pose[3])])
+
     feet = {s: np.tile(cur[s], (K, 1)) for s in ("r", "l")}
     zmp = np.zeros((K, 2))
     support = np.full(K, "both", dtype="<U4")
@@ -194,7 +202,7 @@ def timeline(plan: fsmod.Plan, p: WalkParams) -> _Timeline:
     zmp[:] = mid0
     t0 = HOLD_S
     sel = (t >= t0) & (t < t0 + T)
-    zmp[sel] = mid0 + smoothstep((t[sel] - t0) / T)[:, None] * (cur[first_stance][:2] - mid0)
+    zmp[sel] = mid0 + smoothstep((t[sel] - t0) / T)[:, None] * (zp(first_stance, cur[first_stance]) - mid0)
     t0 += T
     for i, fs in enumerate(plan.steps):
         stance = "r" if fs.side == "l" else "l"
@@ -207,20 +215,22 @@ def timeline(plan: fsmod.Plan, p: WalkParams) -> _Timeline:
         feet[fs.side][sel, 3] = a[3] + f[:, 0] * (b[3] - a[3])
         feet[fs.side][sel, 2] = lift(s, p.foot_lift_mm)
         feet[fs.side][t >= t0 + tss] = b
-        zmp[(t >= t0) & (t < t0 + tss)] = cur[stance][:2]
+        zs = zp(stance, cur[stance])
+        zmp[(t >= t0) & (t < t0 + tss)] = zs
         support[sel] = stance
         step[t >= t0] = i + 1
         cur[fs.side] = b
         t1 = t0 + tss
         if not last:
             sel = (t >= t1) & (t < t1 + tds)
-            zmp[sel] = cur[stance][:2] + ((t[sel] - t1) / tds)[:, None] * (b[:2] - cur[stance][:2])
-            zmp[t >= t1 + tds] = b[:2]
+            zb = zp(fs.side, b)
+            zmp[sel] = zs + ((t[sel] - t1) / tds)[:, None] * (zb - zs)
+            zmp[t >= t1 + tds] = zb
             t0 = t1 + tds
         else:
             mid = (cur["r"][:2] + cur["l"][:2]) / 2.0
             sel = (t >= t1) & (t < t1 + T)
-            zmp[sel] = cur[stance][:2] + smoothstep((t[sel] - t1) / T)[:, None] * (mid - cur[stance][:2])
+            zmp[sel] = zs + smoothstep((t[sel] - t1) / T)[:, None] * (mid - zs)
             zmp[t >= t1 + T] = mid
     return _Timeline(t, feet, zmp, support, step)
 
@@ -390,6 +400,7 @@ def _check_params(p: WalkParams) -> None:
         ("--ankle-pitch", p.ankle_pitch_deg, -15.0, 15.0),
         ("--ankle-roll", p.ankle_roll_deg, -15.0, 15.0),
         ("--arm-swing", p.arm_swing, -3.0, 3.0),
+        ("--zmp-inset", p.zmp_inset_mm, 0.0, 25.0),
         ("--preview", p.preview_s, 0.1, 3.0),
         ("--settle", p.settle_s, 0.0, 10.0),
     ]
@@ -425,8 +436,8 @@ def _check_angles(body: _Body, q: np.ndarray, tl: _Timeline, p: WalkParams) -> N
     if (speed > MAX_SPEED_DEG_S).any():
         k, j = map(int, np.argwhere(speed > MAX_SPEED_DEG_S)[0])
         raise WalkError(
-            f"{_where(tl.t[k + 1], int(tl.step[k + 1]))}: id {ids[j]} needs {speed[k, j]:.0f}°/s, "
-            f"{speed[k, j] - MAX_SPEED_DEG_S:.0f}°/s beyond the AX-12A's {MAX_SPEED_DEG_S:.0f}°/s (lengthen --period)"
+            f"{_where(tl.t[k + 1], int(tl.step[k + 1]))}: id {ids[j]} needs {speed[k, j]:.1f}°/s, "
+            f"{speed[k, j] - MAX_SPEED_DEG_S:.1f}°/s beyond the AX-12A's {MAX_SPEED_DEG_S:.0f}°/s (lengthen --period)"
         )
 
 
@@ -448,7 +459,7 @@ def _summary(w: Walk, zmp_model: np.ndarray) -> dict[str, Any]:
             P = w.feet[s][seg, :3, 3]
             slip = max(slip, float(np.linalg.norm(P - P[0], axis=1).max()))
     travel = w.T_ground_pelvis[-1, :3, 3] - w.T_ground_pelvis[0, :3, 3]
-    walking_s = len(w.plan.steps) * p.period_s
+    walking_s = p.steps * p.period_s  # the steady speed: N steps of one period each
     return {
         "steps": p.steps,
         "footfalls": len(w.plan.steps),

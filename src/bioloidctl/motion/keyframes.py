@@ -3,7 +3,8 @@ back into the same trajectory.
 
 The trajectory is resampled on RoboPlus' 8 ms grid; key frames are chosen greedily, each as far
 from the last as the straight line between them stays within ``tol_deg`` of every sample (and
-the step time within RoboPlus' 0.072…2.04 s); positions are rounded to AX-12 units. The pages
+the step time within RoboPlus' 0.072…2.04 s); their values are then the least-squares fit of the
+straight lines to every tick (the ends kept), rounded to AX-12 units. The pages
 play with ``inertial_force`` 0, which makes the controller's move between key frames a straight
 line (``motion/playback.py``), 7 steps a page, linked by ``next``.
 """
@@ -40,6 +41,25 @@ def keyframe_indices(q: np.ndarray, tol_deg: float, min_ticks: int, max_ticks: i
     return keys
 
 
+def _fit(q: np.ndarray, keys: list[int]) -> np.ndarray:
+    """Key-frame values ``(len(keys), n)`` whose straight lines fit ``q (K, n)`` best (least
+    squares over every tick; the end points kept), not just the samples at the keys."""
+    K = len(q)
+    knots = np.asarray(keys, dtype=np.float64)
+    ticks = np.arange(K, dtype=np.float64)
+    seg = np.clip(np.searchsorted(knots, ticks, side="right") - 1, 0, len(keys) - 2)
+    u = (ticks - knots[seg]) / (knots[seg + 1] - knots[seg])
+    basis = np.zeros((K, len(keys)))
+    basis[np.arange(K), seg] += 1.0 - u
+    basis[np.arange(K), seg + 1] += u
+    if len(keys) <= 2:
+        return q[keys]
+    inner = basis[:, 1:-1]
+    rhs = q - basis[:, :1] * q[keys[0]] - basis[:, -1:] * q[keys[-1]]
+    mid, *_ = np.linalg.lstsq(inner, rhs, rcond=None)
+    return np.vstack([q[keys[0]], mid, q[keys[-1]]])
+
+
 def to_pages(
     t_s: np.ndarray,
     q_deg: np.ndarray,
@@ -62,7 +82,7 @@ def to_pages(
     keys = keyframe_indices(qg, tol_deg, min_ticks, max_ticks)
     if len(keys) > MAX_PAGES * MAX_STEPS:
         raise MotionError(f"the trajectory needs {len(keys)} key frames, more than 255 pages of 7 steps hold")
-    pos = position_from_deg(qg[keys])
+    pos = position_from_deg(_fit(qg, keys))
     steps = []
     for n, k in enumerate(keys):
         row = [512] * N_IDS

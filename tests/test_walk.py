@@ -1,0 +1,245 @@
+"""Walking-pattern generation (#13): plan, preview control, swing, whole body, pages, CLI."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+
+from bioloidctl.gait import footsteps, preview
+from bioloidctl.gait.walk import MAX_SPEED_DEG_S, WalkError, WalkParams, generate
+
+CONTRACT = {
+    "t_s",
+    "angles_deg",
+    "positions",
+    "pelvis_mm",
+    "pelvis_pry_deg",
+    "r_foot_mm",
+    "l_foot_mm",
+    "com_mm",
+    "zmp_mm",
+    "zmp_ref_mm",
+    "support",
+}
+
+
+@pytest.fixture(scope="module")
+def default_walk(robot):
+    return generate(robot, WalkParams())
+
+
+def _square_zmp(T=0.6, ds=0.2, n=12, dt=0.01, half=38.5, step=30.0):
+    """A reference walk: the ZMP on feet ±half apart, moving linearly in each double support
+    (the last one back to the middle)."""
+    t = np.arange(0, 1.0 + n * T + 2.0, dt)
+    targets = [np.zeros(2)] + [np.array([step * (i + 1), half * (1 if i % 2 == 0 else -1)]) for i in range(n)]
+    targets.append(np.array([step * n, 0.0]))
+    ref = np.zeros((len(t), 2))
+    for k, tv in enumerate(t):
+        if tv < 1.0:
+            continue
+        i = min(int((tv - 1.0) // T), n)
+        f = min(1.0, ((tv - 1.0) - i * T) / (ds * T))
+        ref[k] = targets[i] + f * (targets[i + 1] - targets[i])
+    return t, ref
+
+
+def test_preview_controller_is_stable_and_tracks():
+    pc = preview.PreviewController(0.01, 171.0, preview_s=1.0)
+    assert pc.spectral_radius < 1.0
+    assert np.abs(np.linalg.eigvals(pc.closed_loop)).max() == pytest.approx(pc.spectral_radius)
+    assert len(pc.Gd) == 100 and pc.Gd[0] == -pc.Gi
+    assert np.abs(pc.Gd[-1]) < 0.01 * np.abs(pc.Gd).max()  # the preview gains have died out by 1 s
+    _, ref = _square_zmp()
+    states, zmp = pc.run(ref)
+    err = np.abs(zmp - ref).max(axis=0)
+    assert err.max() < 8.0, err  # mass.md: ~5.7 mm at T = 0.6 s / 20 %
+    # the CoM swings less than the ZMP, and ends at rest over the last reference point
+    assert 20 < np.abs(states[:, 0, 1]).max() < 38.5
+    np.testing.assert_allclose(states[-1, 0], ref[-1], atol=0.5)
+    assert np.abs(states[-1, 1]).max() < 1.0
+    # a shorter preview tracks worse: the preview is doing the work
+    short = preview.PreviewController(0.01, 171.0, preview_s=0.1)
+    assert np.abs(short.run(ref)[1] - ref).max() > 2 * err.max()
+
+
+def test_footstep_plan():
+    p = footsteps.plan(8, 30.0, separation_mm=77.0)
+    assert len(p.steps) == 9 and [f.side for f in p.steps[:3]] == ["l", "r", "l"]
+    assert [f.x for f in p.steps] == [30.0 * k for k in range(1, 9)] + [240.0]
+    assert p.steps[-1].side == "l" and p.steps[-1].y == pytest.approx(38.5) and p.distance_mm == 240.0
+    side = footsteps.plan(4, 0.0, lateral_mm=20.0)
+    assert side.steps[0].side == "l" and side.steps[-1].y == pytest.approx(80 + 38.5)
+    right = footsteps.plan(4, 0.0, turn_deg=-10)
+    assert right.steps[0].side == "r" and right.steps[-1].yaw == pytest.approx(np.radians(-40))
+    assert footsteps.steps_for_distance(100, 30) == (4, 25.0)
+
+
+def test_default_walk_meets_the_issue(default_walk):
+    w = default_walk
+    s = w.summary
+    assert s["spectral_radius"] < 1
+    assert s["zmp_max_error_mm"] <= 10.0  # the whole-body ZMP, cart-table, against the reference
+    assert s["zmp_min_margin_mm"] > 5.0
+    assert s["max_joint_speed_deg_s"] <= MAX_SPEED_DEG_S
+    lim = w.robot.limits_deg()
+    assert ((w.q_deg >= lim[:, 0] - 1e-9) & (w.q_deg <= lim[:, 1] + 1e-9)).all()
+    # the pelvis advances by the commanded distance and comes back between the feet
+    np.testing.assert_allclose(w.T_ground_pelvis[-1, :2, 3] - w.T_ground_pelvis[0, :2, 3], [240.0, 0.0], atol=1.0)
+    # every sample: the ZMP inside its support polygon
+    assert (w.margin_mm > 0).all()
+
+
+def test_jsonl_stance_foot_planted_and_contract(cli):
+    r = cli("walk", "--steps", "8", "--step-length", "30")
+    assert r.code == 0, r.err
+    recs = [json.loads(x) for x in r.out.splitlines()]
+    assert CONTRACT <= recs[0].keys()
+    assert recs[0]["t_s"] == 0 and recs[1]["t_s"] == pytest.approx(0.01)
+    assert set(recs[0]["angles_deg"]) == {str(i) for i in range(1, 19)}
+    sup = [x["support"] for x in recs]
+    assert set(sup) == {"r", "l", "both"}
+    for side in ("r", "l"):
+        idx = [k for k, s in enumerate(sup) if s == side]
+        runs = np.split(np.array(idx), np.nonzero(np.diff(idx) > 1)[0] + 1)
+        assert len(runs) >= 4
+        for run_ in runs:
+            P = np.array([recs[k][f"{side}_foot_mm"] for k in run_])
+            assert np.linalg.norm(P - P[0], axis=1).max() <= 0.5  # planted during single support
+            assert np.abs(P[:, 2]).max() <= 0.5
+        other = "l" if side == "r" else "r"
+        lifted = max(recs[k][f"{other}_foot_mm"][2] for k in idx)
+        assert lifted == pytest.approx(20.0, abs=0.5)  # the swing foot reaches the lift height
+    p0, p1 = np.array(recs[0]["pelvis_mm"]), np.array(recs[-1]["pelvis_mm"])
+    assert p1[0] - p0[0] == pytest.approx(240.0, abs=1.0) and abs(p1[1] - p0[1]) < 1.0
+    assert p0[2] == pytest.approx(190.0) and recs[0]["pelvis_pry_deg"] == [0.0, 0.0, 0.0]
+    err = [np.hypot(*(np.array(x["zmp_mm"][:2]) - np.array(x["zmp_ref_mm"][:2]))) for x in recs]
+    assert max(err) <= 10.0
+
+
+def test_walk_mtn_validates_and_replays(cli, tmp_path, robot):
+    out = tmp_path / "walk.mtn"
+    r = cli("walk", "--steps", "8", "--step-length", "30", "-o", str(out))
+    assert r.code == 0, r.err
+    s = json.loads(r.out)
+    assert s["files"] == [str(out)] and s["mtn"]["max_error_deg"] < 2.0
+    v = cli("motion", "validate", str(out), "--format", "json")
+    assert v.code == 0, v.out + v.err
+    assert json.loads(v.out)["ok"] is True and json.loads(v.out)["violations"] == []
+    from bioloidctl.motion import check, mtn
+
+    m = mtn.load(out)
+    assert len(m.pages) == 255 and all(len(p.steps) <= 7 for p in m.pages)
+    chain, loops = check.link_chain(m, 1)
+    assert not loops and len(chain) == s["mtn"]["pages"]
+    assert all(abs(st.time_s / 0.008 - round(st.time_s / 0.008)) < 1e-9 for p in m.pages for st in p.steps)
+    assert m.page(1).inertial_force == 0 and m.page(1).compliance[13] == 3 and m.page(1).compliance[1] == 5
+    # the controller's replay (motion fk) against the generated trajectory, at the samples
+    fk = cli("motion", "fk", str(out), "--page", "1", "--rate", "125", "--frames", "r_foot", "--format", "jsonl")
+    assert fk.code == 0, fk.err
+    w = generate(robot, WalkParams())
+    from bioloidctl.motion import keyframes, playback
+
+    pages, info = keyframes.to_pages(w.t_s, w.q_deg, robot.motor_ids, "w")
+    t, pos, _, _ = playback.sample(playback.schedule(pages), 125)
+    back = playback.model_angles(robot.motor_ids, pos)
+    ref = np.stack([np.interp(t, w.t_s, w.q_deg[:, j]) for j in range(w.q_deg.shape[1])], axis=1)
+    assert np.abs(back - ref).max() == pytest.approx(info["max_error_deg"], abs=1e-6)
+
+
+def test_bad_walks_say_which_step_and_why(cli, tmp_path):
+    out = tmp_path / "w.mtn"
+    r = cli("walk", "--steps", "3", "--step-length", "70", "--period", "1.5", "-o", str(out))
+    assert r.code == 1 and r.out == "" and not out.exists()
+    assert r.err.startswith("error: step ") and "reach" in r.err and r.err.count("\n") == 1
+    r = cli("walk", "--period", "0.25", "--steps", "3", "-o", str(out))
+    assert r.code == 1 and "°/s" in r.err and "step" in r.err and not out.exists()
+    r = cli("walk", "--steps", "2", "--distance", "100")
+    assert r.code == 2
+    r = cli("walk", "--period", "nan")
+    assert r.code == 2 and "--period" in r.err
+    r = cli("walk", "--steps", "2", "-o", str(tmp_path / "x.txt"))
+    assert r.code == 2 and not (tmp_path / "x.txt").exists()
+
+
+def test_zmp_outside_the_feet_is_refused(robot):
+    with pytest.raises(WalkError, match="ZMP leaves the support polygon"):
+        generate(robot, WalkParams(period_s=0.3, double_support=0.05, steps=3, step_length_mm=10))
+
+
+def test_walk_pipes_into_fk_and_com(cli):
+    import subprocess
+    import sys
+
+    exe = f"{sys.executable} -m bioloidctl"
+    cmd = f"{exe} walk --steps 2 | {exe} fk --input - --frames r_foot --relative-to l_foot --format jsonl"
+    p = subprocess.run(["bash", "-o", "pipefail", "-c", cmd], capture_output=True, text=True, timeout=120)
+    assert p.returncode == 0, p.stderr
+    lines = p.stdout.splitlines()
+    assert len(lines) > 300
+    first = json.loads(lines[0])["frames"]["r_foot"]["position_mm"]
+    assert first[0] == pytest.approx(-77.0, abs=0.1)
+
+
+def test_report_folder_and_glb(cli, tmp_path):
+    d = tmp_path / "report"
+    r = cli("walk", "--steps", "4", "--turn", "5", "-o", str(d), "-o", str(tmp_path / "w.glb"))
+    assert r.code == 0, r.err
+    names = {p.rsplit("/", 1)[1] for p in json.loads(r.out)["files"]}
+    want = {"report.json", "report.md", "zmp.png", "timeline.png", "walk.jsonl", "walk.mtn", "walk.glb", "w.glb"}
+    assert want <= names
+    rep = json.loads((d / "report.json").read_text())
+    assert rep["zmp_max_error_mm"] < 10 and rep["speed_mm_s"] == pytest.approx(30 / 0.6, rel=0.01)
+    assert "ZMP" in (d / "report.md").read_text()
+    from test_scene import glb_json, validate_gltf
+
+    doc = glb_json((tmp_path / "w.glb").read_bytes())
+    assert {c["target"]["path"] for c in doc["animations"][0]["channels"]} == {"rotation", "translation"}
+    issues = validate_gltf(tmp_path / "w.glb")
+    assert issues["numErrors"] == 0, issues["messages"][:5]
+
+
+def test_walk_plays_on_the_simulated_bus(robot):
+    from bioloidctl.gait import report
+    from bioloidctl.motion import play, playback
+    from bioloidctl.servo.bus import Bus
+    from bioloidctl.servo.transport import open_transport
+
+    w = generate(robot, WalkParams(steps=2, settle_s=0.0))
+    pages, _ = report.pages_of(w)
+    bus = Bus(open_transport("sim://"))
+    ids = list(robot.motor_ids)
+    assert play.torque_off(bus, ids) == ids  # the simulator starts with torque off
+    bus.torque(ids, True)
+    present = play.present_positions(bus, ids)
+    segs = playback.schedule(pages, start=play.start_row(present, playback.schedule(pages)[0].end))
+    assert segs[0].move_s == pytest.approx(1.0)  # the first move from where the servos are, in 1 s
+    sent = []
+    play.play(bus, segs, ids, {p.number: {i: 2 ** p.compliance[i] for i in ids} for p in pages},
+              on_step=sent.append, sleep=lambda s: None)
+    assert len(sent) == sum(len(p.steps) for p in pages)
+    last = pages[-1].steps[-1].positions
+    assert {i: bus.read(i, "goal_position") for i in ids} == {i: last[i] for i in ids}
+    assert bus.read(13, "cw_compliance_slope") == 8 and bus.read(1, "cw_compliance_slope") == 32
+    speeds = playback.speeds_for(segs[0], ids)
+    assert max(speeds.values()) < 1023  # never at full speed
+
+
+def test_walk_port_needs_torque(cli):
+    r = cli("walk", "--steps", "1", "--port", "sim://")
+    assert r.code != 0 and "torque is off" in r.err and "--torque-on" in r.err
+
+
+def test_default_walk_walks_in_simulation(cli, tmp_path):
+    pytest.importorskip("mujoco", reason="the sim extra (mujoco) is not installed")
+    out = tmp_path / "walk.mtn"
+    r = cli("walk", "-o", str(out))
+    assert r.code == 0, r.err
+    commanded = json.loads(r.out)["distance_mm"]
+    s = cli("sim", "motion", str(out), "--page", "1")
+    assert s.code == 0, s.err
+    rep = json.loads(s.out)
+    assert rep["fell"] is False
+    assert rep["travel_mm"][0] >= 0.8 * commanded and abs(rep["travel_mm"][1]) < 0.2 * commanded
