@@ -218,6 +218,9 @@ def test_play_reaches_the_last_key_frame(cli):
     try:
         path = proc.stdout.readline().strip()
         r = cli("motion", "play", str(data_file("motions/single-page-bow.mtn")), "--page", "1", "--port", path)
+        assert r.code == 1 and "torque is off" in r.err and "nothing sent" in r.err  # the servos start limp
+        bow = str(data_file("motions/single-page-bow.mtn"))
+        r = cli("motion", "play", bow, "--page", "1", "--port", path, "--torque-on")
         assert r.code == 0, r.err
         bus = Bus(open_transport(path), timeout=0.5)
         last = mtn.read(data_file("motions/single-page-bow.mtn")).page(1).steps[-1].positions

@@ -131,7 +131,13 @@ def test_reg_write_action_and_reset(sim):
     with pytest.raises(UsageError, match="--yes"):
         bus.reset(7)
     bus.reset(7, confirm=True)
-    assert bus.ping(1) == 0  # servo 7 is now id 1 too (as a real RESET does)
+    # servo 7 is now id 1 too (as a real RESET does): both answer id 1 and their replies collide
+    from bioloidctl.servo.doctor import probe
+
+    assert probe(bus, 1)[0] == "garbled"
+    with pytest.raises(ServoTimeoutError, match="invalid reply"):
+        bus.ping(1)
+    assert probe(bus, 7)[0] == "silent"
 
 
 def test_motion_toward_the_goal(sim):
@@ -318,6 +324,8 @@ def test_cli_scan_read_pose_monitor(cli):
     r = cli("servo", "--port", "sim://", "--format", "json", "read", "present_temperature", "--ids", "1-3")
     assert json.loads(r.out)["servos"][2] == {"id": 3, "present_temperature": 32}
     r = cli("servo", "--port", "sim://", "pose", "--pose", "init", "--speed", "100", "--format", "json")
+    assert r.code == 1 and r.out == "" and "torque is off on ids 1, 2" in r.err  # the simulator starts torque off
+    r = cli("servo", "--port", "sim://", "pose", "--pose", "init", "--speed", "100", "--torque-on", "--format", "json")
     assert r.code == 0 and json.loads(r.out)["bytes"] == 4 + 2 + 18 * 5 + 2
     r = cli("servo", "--port", "sim://", "monitor", "--ids", "1,2", "--count", "2", "--interval", "0.01")
     lines = [json.loads(x) for x in r.out.splitlines()]

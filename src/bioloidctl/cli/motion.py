@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import sys
 import time
+from dataclasses import replace
 from pathlib import Path
 from typing import Any, Optional
 
@@ -12,7 +13,7 @@ import typer
 
 from .. import kinematics
 from ..ax12 import deg_from_position
-from ..errors import JointLimitError, UsageError
+from ..errors import JointLimitError, ServoError, UsageError
 from ..kinematics import balance
 from ..motion import check as checkmod
 from ..motion import mtn, playback
@@ -211,6 +212,7 @@ def fk_cmd(
             rows,
         )
         return
+
     def record(k: int) -> dict[str, Any]:
         rec: dict[str, Any] = {
             "t_s": float(t[k]),
@@ -262,12 +264,16 @@ def play_cmd(
         False, "--dry-run", help="Print the schedule (JSON Lines), send nothing, do not wait."
     ),
     force: bool = typer.Option(False, "--force", help="Play even if steps exceed the model's joint limits."),
+    torque_on: bool = typer.Option(False, "--torque-on", help="Turn the torque on where it is off first."),
+    anyway: bool = typer.Option(False, "--anyway", help="Play even to servos with the torque off or errors."),
     model: Optional[Path] = opt.ModelOpt,
     limits: Optional[Path] = opt.LimitsOpt,
 ) -> None:
-    """Play pages on the servos with the page timing and speed rate (one SYNC_WRITE of goal and
-    speed a step). Every step is checked against the joint limits first; Ctrl-C stops cleanly
-    (the servos hold where they are)."""
+    """Play pages on the servos with the page timing, speed rate and compliance (one SYNC_WRITE
+    of goal and speed a step). Every step is checked against the joint limits first; the first
+    move starts from the servos' present positions and takes the first step's time (never full
+    speed); torque off or an error bit on any id: nothing is sent unless --torque-on or --anyway;
+    Ctrl-C stops cleanly (the servos hold where they are)."""
     import json
 
     from ..servo.bus import Bus
@@ -307,21 +313,40 @@ def play_cmd(
         return
     if port is None:
         raise UsageError("give --port (or --dry-run)")
+    from ..motion import play as playmod
+    from ..servo.pose import readiness, servo_states
+
     bus = Bus(open_transport(port, baud))
-    t0 = time.monotonic()
-    current = None
     try:
-        for s in segs:
-            seg = s
-            if current is not None:
-                seg = playback.Segment(s.page, s.step, s.t0, s.move_s, s.pause_s, current, s.end, s.ramp_s)
-            speeds = playback.speeds_for(seg, ids)
-            bus.sync_write_goal_speed({i: (int(s.end[i]), speeds[i]) for i in ids})
-            current = s.end
-            wait = t0 + s.t_end - time.monotonic()
-            if wait > 0:
-                time.sleep(wait)
-            err_console.print(f"page {s.page} step {s.step}", markup=False)
+        states = servo_states(bus, ids)
+        off, bad = readiness(states)
+        if bad and not anyway:
+            names = ", ".join(map(str, sorted(bad)))
+            raise ServoError(f"ids {names} report errors (servo doctor): nothing sent; --anyway plays regardless")
+        if off:
+            if torque_on:
+                err_console.print(f"note: turning the torque on for ids {', '.join(map(str, off))}", markup=False)
+                bus.torque(off, True)
+            elif not anyway:
+                raise ServoError(
+                    f"torque is off on ids {', '.join(map(str, off))}: nothing sent; --torque-on turns it on, "
+                    "--anyway plays regardless"
+                )
+        present = {i: st["present_position"] for i, st in states.items()}
+        segs = playback.schedule(pages, start=playmod.start_row(present, segs[0].end))
+        slopes = {pg.number: {i: 2 ** pg.compliance[i] for i in ids if i < len(pg.compliance)} for pg in pages}
+        err_console.print(
+            f"playing {len(segs)} steps in {segs[-1].t_end:.2f} s; the first move takes {segs[0].move_s:.2f} s "
+            "from where the servos are",
+            markup=False,
+        )
+        playmod.play(
+            bus,
+            segs,
+            ids,
+            slopes,
+            on_step=lambda s: err_console.print(f"page {s.page} step {s.step}", markup=False),
+        )
     except KeyboardInterrupt:
         err_console.print("stopped: the servos hold their last goal", markup=False)
         raise typer.Exit(130) from None
@@ -376,3 +401,209 @@ def export_cmd(
         start = np.array(p.steps[-1].positions, dtype=float)
     gltf.write(scene, out, anims)
     emit_json({"output": str(out), "animations": [a.name for a in anims], "bytes": out.stat().st_size})
+
+
+def _time_pairs(items: list[str]) -> list[tuple[int, float]]:
+    out = []
+    for it in items:
+        k, _, v = it.partition("=")
+        try:
+            out.append((int(k), float(v)))
+        except ValueError:
+            raise UsageError(f"{it!r}: expected STEP=SECONDS", where="--time") from None
+    return out
+
+
+@motion_app.command("edit")
+@handle_errors
+def edit_cmd(
+    path: Path = typer.Argument(..., help="The .mtn file to edit."),
+    page: int = typer.Option(..., "--page", "-p", help="The page to edit (1-based)."),
+    name: Optional[str] = typer.Option(None, "--name", help="New page name."),
+    mirror: bool = typer.Option(False, "--mirror", help="Mirror the page left↔right (the model's mirror pairs)."),
+    copy_to: Optional[int] = typer.Option(None, "--copy-to", help="Write the (edited) page over page M as well."),
+    insert_steps: Optional[Path] = typer.Option(
+        None, "--insert-steps", help="JSON Lines of poses (as fk/ik/walk write them), one step each ('-' = stdin)."
+    ),
+    at: Optional[int] = typer.Option(None, "--at", help="Insert after this step (0 = first; default: at the end)."),
+    step_time: float = typer.Option(0.5, "--step-time", help="Time of each inserted step (s)."),
+    delete_step: list[int] = typer.Option([], "--delete-step", help="Delete step K (repeatable; before inserting)."),
+    times: list[str] = typer.Option([], "--time", help="K=SECONDS: set step K's time (repeatable; last)."),
+    out: Optional[Path] = typer.Option(None, "-o", "--out", help="Write here (default: in place, with FILE.bak)."),
+    force: bool = typer.Option(False, "--force", help="Write steps beyond the model's joint limits."),
+    model: Optional[Path] = opt.ModelOpt,
+    limits: Optional[Path] = opt.LimitsOpt,
+) -> None:
+    """Edit one page: --name, --mirror, --delete-step, --insert-steps, --time, then --copy-to.
+    Every other page comes out byte for byte as read; the result must re-read as edited and pass
+    the joint limits (each step is checked) or nothing is written; the old file is kept as
+    FILE.bak when editing in place."""
+    from ..motion import edit as E
+    from .common import read_lines
+
+    robot = opt.load_model(model, limits)
+    try:
+        original = path.read_bytes()
+    except OSError as exc:
+        raise mtn.MotionError(f"cannot read: {exc.strerror}", where=str(path)) from None
+    m = mtn.loads(original, str(path))
+    p = m.page(page)
+    if name is not None:
+        if "\n" in name or "\r" in name or len(name) > 64:
+            raise UsageError("a page name is one line of at most 64 characters", where="--name")
+        p = replace(p, name=name)
+    if mirror:
+        p = E.mirrored(p, robot.mirror.pairs())
+    for k in sorted(delete_step, reverse=True):
+        p = E.delete_step(p, k)
+    if insert_steps is not None:
+        import json
+
+        from ..model import pose as posemod
+
+        recs = []
+        for n, line in read_lines(str(insert_steps)):
+            if not line.strip():
+                continue
+            try:
+                rec = json.loads(line)
+            except ValueError as exc:
+                raise UsageError(f"line {n}: not JSON ({exc.msg})", where=str(insert_steps)) from None
+            q = posemod.from_record(robot, rec, f"{insert_steps}:{n}")
+            key = next((k for k in ("angles_deg", "positions") if isinstance(rec.get(k), dict)), None)
+            named = {int(k) for k in rec[key]} if key else set(robot.motor_ids)  # the ids the line gives
+            recs.append((q, named))
+        if not recs:
+            raise UsageError("no poses to insert", where=str(insert_steps))
+        base = p.steps[-1].positions if p.steps else (512,) * mtn.N_IDS
+        t = E.quantised_time(step_time, "--step-time")
+        new_steps = []
+        prev = base
+        for q, named in recs:  # ids a line does not give keep the previous step's positions
+            ids = [m for m in robot.motor_ids if m in named]
+            cols = [robot.motor_ids.index(m) for m in ids]
+            (st,) = E.steps_from_angles(prev, ids, q[cols][None], t)
+            new_steps.append(st)
+            prev = st.positions
+        p = E.insert_steps(p, new_steps, at)
+    for k, sec in _time_pairs(times):
+        p = E.set_time(p, k, sec)
+    edited = {page: p}
+    if copy_to is not None:
+        if copy_to == page:
+            raise UsageError("--copy-to names the page being edited")
+        m.page(copy_to)  # must exist
+        edited[copy_to] = replace(p, number=copy_to)
+    lim = robot.limits_deg()
+    lims = {mid: (float(lim[j, 0]), float(lim[j, 1])) for j, mid in enumerate(robot.motor_ids)}
+    probe = replace(m, pages=tuple(edited.get(q.number, q) for q in m.pages))
+    bad = [
+        f
+        for f in checkmod.check(probe, [i for i in robot.motor_ids if i < len(m.enable)], lims)
+        if f.get("page") in edited
+        and (f["kind"] in ("too_many_steps", "timing") or (f["kind"] == "joint_limit" and not force))
+    ]
+    if bad:
+        f = bad[0]
+        if f["kind"] == "joint_limit":
+            what = f"step {f['step']} id {f['id']} at {f['value_deg']}° is beyond its limit {f['limit_deg']}° (--force)"
+        elif f["kind"] == "too_many_steps":
+            what = f"{f['steps']} steps; RoboPlus plays at most {mtn.MAX_STEPS} a page"
+        else:
+            what = f"step {f['step']}: {f['what']}"
+        raise mtn.MotionError(f"page {f['page']}: {what}; nothing written ({len(bad)} finding(s))", where=str(path))
+    target = out or path
+    E.save(original, edited, target, backup=out is None)
+    emit_json(
+        {
+            "output": str(target),
+            "backup": str(path) + ".bak" if out is None else None,
+            "pages": sorted(edited),
+            "steps": len(p.steps),
+        }
+    )
+
+
+@motion_app.command("capture")
+@handle_errors
+def capture_cmd(
+    path: Path = typer.Argument(..., help="The .mtn file to write the captured steps into."),
+    page: int = typer.Option(..., "--page", "-p", help="Page to capture into."),
+    step: Optional[int] = typer.Option(None, "--step", help="Replace this step (default: append)."),
+    port: str = typer.Option(..., "--port", "-P", help="Serial port or sim://."),
+    baud: int = typer.Option(1_000_000, "--baud", "-b", help="Baud rate."),
+    relax: bool = typer.Option(False, "--relax", help="Turn the torque off first so the robot can be posed by hand."),
+    every: Optional[float] = typer.Option(None, "--every", help="Capture every S seconds instead of on Enter."),
+    count: int = typer.Option(1, "--count", "-n", help="Steps to capture."),
+    step_time: float = typer.Option(1.0, "--step-time", help="Time of each captured step (s)."),
+    out: Optional[Path] = typer.Option(None, "-o", "--out", help="Write here (default: in place, with FILE.bak)."),
+    model: Optional[Path] = opt.ModelOpt,
+    limits: Optional[Path] = opt.LimitsOpt,
+) -> None:
+    """Teach by hand: read every servo's present position into a step, on Enter (or --every S),
+    --count times. --relax turns the torque off first (hold the robot: it goes limp). The file is
+    written once, at the end; Ctrl-C leaves it untouched."""
+    import math
+
+    from ..motion import edit as E
+    from ..servo.bus import Bus
+    from ..servo.transport import open_transport
+
+    if not 1 <= count <= 7:
+        raise UsageError(f"{count} must be 1…7 (a page holds 7 steps)", where="--count")
+    if every is not None and not (math.isfinite(every) and 0.05 <= every <= 600):
+        raise UsageError(f"{every} must be seconds in [0.05, 600]", where="--every")
+    t_step = E.quantised_time(step_time, "--step-time")
+    robot = opt.load_model(model, limits)
+    try:
+        original = path.read_bytes()
+    except OSError as exc:
+        raise mtn.MotionError(f"cannot read: {exc.strerror}", where=str(path)) from None
+    m = mtn.loads(original, str(path))
+    p = m.page(page)
+    if step is not None and not 1 <= step <= len(p.steps):
+        raise UsageError(f"page {page} has no step {step} (it has {len(p.steps)})", where="--step")
+    ids = [i for i in robot.motor_ids if i < len(m.enable)]
+    bus = Bus(open_transport(port, baud))
+    captured: list[mtn.Step] = []
+    try:
+        if relax:
+            err_console.print("torque off: the robot goes limp, hold it", markup=False)
+            bus.torque(ids, False)
+        base = list(p.steps[-1].positions if p.steps else (512,) * mtn.N_IDS)
+        for k in range(count):
+            if every is None:
+                err_console.print(f"pose the robot, then Enter to capture step {k + 1} of {count}", markup=False)
+                if not sys.stdin.readline():
+                    break  # end of input: keep what was captured
+            elif k:
+                time.sleep(every)
+            row = list(base)
+            for i in ids:
+                row[i] = bus.read(i, "present_position")
+            captured.append(mtn.Step(tuple(row), 0.0, t_step))
+            err_console.print(f"captured step {k + 1}", markup=False)
+    except KeyboardInterrupt:
+        err_console.print(f"stopped: {path} untouched", markup=False)
+        raise typer.Exit(130) from None
+    finally:
+        bus.close()
+    if not captured:
+        raise UsageError("nothing captured", where=str(path))
+    if step is not None:
+        steps = list(p.steps)
+        steps[step - 1 : step] = captured
+        p = replace(p, steps=tuple(steps))
+    else:
+        p = E.insert_steps(p, captured, None)
+    E.check_pages(m, {page: p}, str(path))
+    target = out or path
+    E.save(original, {page: p}, target, backup=out is None)
+    emit_json(
+        {
+            "output": str(target),
+            "page": page,
+            "steps": len(p.steps),
+            "captured": [{str(i): s.positions[i] for i in ids} for s in captured],
+        }
+    )

@@ -16,7 +16,7 @@ from ..model import pose as posemod
 from ..servo import protocol as P
 from ..servo.bus import DEFAULT_TIMEOUT_S, Bus
 from ..servo.control_table import AX12, load_to_percent, register, speed_to_rpm, voltage_to_volts
-from ..servo.pose import checked_goals, send_pose
+from ..servo.pose import DEFAULT_MOVE_S, checked_goals, move_speeds, readiness, servo_states
 from ..servo.simulator import Faults, SimBus, serve_pty
 from ..servo.transport import DEFAULT_BAUD, latency_warning, open_transport, parse_ids
 from . import options as opt
@@ -155,6 +155,69 @@ def read_cmd(
         _table(rows, ["id"] + [r.name for r in regs])
 
 
+def _safe_move(
+    bus: Bus, goals: dict[int, int], time_s: float, speed: int | None, torque_on: bool, anyway: bool
+) -> dict[str, Any]:
+    """Send ``goals`` from where the servos are, in ``time_s`` (or at ``speed``), after checking
+    each one's torque and error state; nothing is sent if any check fails."""
+    from ..errors import ServoError
+
+    states = servo_states(bus, goals)
+    off, bad = readiness(states)
+    if bad:
+        names = "; ".join(f"id {i}: {', '.join(P.error_messages(e))}" for i, e in sorted(bad.items()))
+        warn(f"servos in an error state: {names}")
+        if not anyway:
+            raise ServoError(
+                f"servos in an error state ({names}): nothing sent; servo doctor says what to do, "
+                "--anyway sends regardless"
+            )
+    if off:
+        ids = ", ".join(map(str, off))
+        shut = [i for i in off if states[i]["torque_limit"] == 0]
+        if torque_on and not shut:
+            warn(f"torque is off on ids {ids}: turning it on")
+            bus.torque(off, True)
+        elif not anyway:
+            why = f" (ids {', '.join(map(str, shut))} have torque limit 0: a shutdown)" if shut else ""
+            raise ServoError(
+                f"torque is off on ids {ids}{why}: they would not move; nothing sent (--torque-on turns it on "
+                "first, --anyway sends the goals regardless)"
+            )
+        else:
+            warn(f"torque is off on ids {ids}: they will not move")
+    present = {i: st["present_position"] for i, st in states.items()}
+    speeds = {i: speed for i in goals} if speed is not None else move_speeds(present, goals, time_s)
+    n = bus.sync_write_goal_speed({i: (g, speeds[i]) for i, g in goals.items()})
+    return {
+        "positions": {str(k): v for k, v in goals.items()},
+        "speeds": {str(k): v for k, v in speeds.items()},
+        "from": {str(k): v for k, v in present.items()},
+        "time_s": None if speed is not None else time_s,
+        "bytes": n,
+        "torque_turned_on": off if (off and torque_on) else [],
+    }
+
+
+TimeOpt = typer.Option(
+    DEFAULT_MOVE_S, "--time", "-t", help="Seconds the move takes from where the servos are (sets each speed)."
+)
+SpeedOpt = typer.Option(
+    None, "--speed", help="One moving speed for all instead of --time (1…1023, 0.111 rpm a unit; 0 = full speed)."
+)
+TorqueOnOpt = typer.Option(False, "--torque-on", help="Turn the torque on where it is off, then move.")
+AnywayOpt = typer.Option(False, "--anyway", help="Send even to servos with the torque off or in an error state.")
+
+
+def _check_time_speed(time_s: float, speed: int | None) -> None:
+    import math
+
+    if not (math.isfinite(time_s) and 0.05 <= time_s <= 60):
+        raise UsageError(f"{time_s} must be a number of seconds in [0.05, 60]", where="--time")
+    if speed is not None and not 0 <= speed <= 1023:
+        raise UsageError(f"{speed} is outside 0…1023", where="--speed")
+
+
 @servo_app.command("write")
 @handle_errors
 def write_cmd(
@@ -162,14 +225,37 @@ def write_cmd(
     reg: str = typer.Argument(..., help="Register name or address."),
     value: int = typer.Argument(..., help="Value (register units)."),
     ids: str = typer.Option(..., "--ids", "-i", help="Servo ids."),
+    force: bool = typer.Option(False, "--force", help="goal/position: send even beyond the model's joint limits."),
+    time_s: float = TimeOpt,
+    speed: Optional[int] = SpeedOpt,
+    torque_on: bool = TorqueOnOpt,
+    anyway: bool = AnywayOpt,
+    model: Optional[Path] = opt.ModelOpt,
+    limits: Optional[Path] = opt.LimitsOpt,
     fmt: Optional[InfoFormat] = FmtOpt,
 ) -> None:
     """Write a register of several servos (each write checked against the register's range).
 
-    Writing goal_position this way bypasses the model's joint limits: use `servo pose` for poses.
+    A goal (goal, goal_position or position) is a move: checked against the model's joint limits
+    (--force to override) and sent as `servo pose` sends it, from where the servos are in --time.
     """
-    r = register(reg)
     id_list = parse_ids(ids)
+    key = reg.strip().lower()
+    if key in ("goal", "goal_position", "position", "30"):
+        _check_time_speed(time_s, speed)
+        robot = opt.load_model(model, limits)
+        lim = robot.limits_deg()
+        lims = {m: (float(lim[j, 0]), float(lim[j, 1])) for j, m in enumerate(robot.motor_ids)}
+        if not 0 <= value <= 1023:
+            raise UsageError(f"goal {value} is outside 0…1023")
+        goals = checked_goals({i: float(posemod.deg_from_position(value)) for i in id_list}, lims, force)
+        rec = _safe_move(_bus(ctx), goals, time_s, speed, torque_on, anyway)
+        if _fmt(ctx, fmt) is InfoFormat.json:
+            emit_json({"register": "goal_position", "value": value, "ids": id_list, **rec})
+        else:
+            stdout_console().print(f"goal_position = {value} on {len(id_list)} servo(s)")
+        return
+    r = register(reg)
     bus = _bus(ctx)
     for i in id_list:
         bus.write(i, r, value)
@@ -186,34 +272,63 @@ def pose_cmd(
     pose: Optional[str] = opt.PoseOpt,
     angles: Optional[str] = opt.AnglesOpt,
     positions: Optional[str] = opt.PositionsOpt,
-    speed: Optional[int] = typer.Option(None, "--speed", help="Moving speed (0…1023, 0.111 rpm a unit; 0 = max)."),
+    fill: Optional[str] = typer.Option(
+        None, "--fill", help="Also send the ids not given to this pose (init or zero); default: leave them."
+    ),
+    time_s: float = TimeOpt,
+    speed: Optional[int] = SpeedOpt,
+    torque_on: bool = TorqueOnOpt,
+    anyway: bool = AnywayOpt,
     force: bool = typer.Option(False, "--force", help="Send even if the pose is outside the model's joint limits."),
     model: Optional[Path] = opt.ModelOpt,
     limits: Optional[Path] = opt.LimitsOpt,
     fmt: Optional[InfoFormat] = FmtOpt,
 ) -> None:
-    """Send a pose to every motor of the model in one SYNC_WRITE, after checking the joint limits.
+    """Move the servos a pose names, in one SYNC_WRITE of goal and speed, after checking the
+    joint limits, the torque and the error bits.
 
-    Out of limits: an error and not one byte on the wire, unless --force.
+    Only the ids a pose names move: --angles/--positions name theirs, --pose names every motor;
+    the others stay where they are unless --fill init|zero. The move starts from the servos'
+    present positions and takes --time seconds (default 1 s), never full speed unless --speed 0.
+    Out of limits, torque off or an error bit: an error and not one goal on the wire, unless
+    --force (limits), --torque-on or --anyway.
     """
+    from ..cli.common import parse_id_values
+
+    _check_time_speed(time_s, speed)
     robot = opt.load_model(model, limits)
     q = opt.single_pose(robot, angles, positions, pose)
     if q is None:
         raise UsageError("give the pose: --pose init, --angles … or --positions …")
+    named: set[int] = set(robot.motor_ids) if pose else set()
+    for text, what in ((angles, "--angles"), (positions, "--positions")):
+        if text:
+            named |= set(parse_id_values(text, what))
+    if fill is not None:
+        base = posemod.named_pose(robot, fill)
+        q = np_where_named(robot, q, base, named)
+        named = set(robot.motor_ids)
     lim = robot.limits_deg()
     goals = checked_goals(
-        {m: float(v) for m, v in zip(robot.motor_ids, q)},
+        {m: float(v) for m, v in zip(robot.motor_ids, q) if m in named},
         {m: (float(lim[j, 0]), float(lim[j, 1])) for j, m in enumerate(robot.motor_ids)},
         force,
     )
-    if speed is not None and not 0 <= speed <= 1023:
-        raise UsageError(f"--speed {speed} is outside 0…1023")
-    bus = _bus(ctx)
-    n = send_pose(bus, goals, speed)
+    rec = _safe_move(_bus(ctx), goals, time_s, speed, torque_on, anyway)
     if _fmt(ctx, fmt) is InfoFormat.json:
-        emit_json({"positions": {str(k): v for k, v in goals.items()}, "bytes": n})
+        emit_json(rec)
     else:
-        stdout_console().print(f"sent {len(goals)} goal positions in one SYNC_WRITE ({n} bytes)")
+        how = f"in {time_s:g} s" if speed is None else f"at speed {speed}"
+        stdout_console().print(f"moving {len(goals)} servo(s) {how} (one SYNC_WRITE, {rec['bytes']} bytes)")
+
+
+def np_where_named(robot, q, base, named: set[int]):
+    """``q`` for the named ids, ``base`` for the others."""
+    out = base.copy()
+    for j, m in enumerate(robot.motor_ids):
+        if m in named:
+            out[j] = q[j]
+    return out
 
 
 def _on_off(value: str) -> bool:
@@ -266,6 +381,214 @@ def reset_cmd(
     _bus(ctx).reset(servo_id, confirm=True)
 
 
+@servo_app.command("doctor")
+@handle_errors
+def doctor_cmd(
+    ctx: typer.Context,
+    ids: str = typer.Option("0-253", "--ids", "-i", help="Ids to look for."),
+    bauds: str = typer.Option("all", "--bauds", help="all (the nine AX rates) or a list, e.g. 1000000,57600."),
+    model: Optional[Path] = opt.ModelOpt,
+    limits: Optional[Path] = opt.LimitsOpt,
+    fmt: Optional[InfoFormat] = FmtOpt,
+) -> None:
+    """Find every servo at every AX baud rate (1 M, 500 k, 400 k, 250 k, 200 k, 117 647, 57 600,
+    19 200, 9 600), spot ids shared by two servos, read each control table and say what is wrong
+    and what to do: model, firmware, baud, id, return delay, angle limits against the model's,
+    voltage, temperature, alarm and shutdown settings, torque limit, error bits. Exit 1 when it
+    finds a shared id or an error (a bit set, no torque left, wheel mode, bad voltage)."""
+    from ..servo import doctor as D
+
+    id_list = parse_ids(ids)
+    rates = list(D.AX_BAUDS) if bauds.strip() == "all" else _bauds(bauds)
+    robot = opt.load_model(model, limits)
+    lim = robot.limits_deg()
+    lims = {m: (float(lim[j, 0]), float(lim[j, 1])) for j, m in enumerate(robot.motor_ids)}
+    c: _Ctx = ctx.obj
+    if not c.port:
+        raise UsageError("give the port: bioloidctl servo --port /dev/ttyUSB0 doctor (or --port sim://)")
+
+    def open_bus(b: int) -> Bus:
+        return Bus(open_transport(c.port, b), timeout=c.timeout, retries=0)
+
+    def progress(b: int) -> None:
+        err_console.print(f"scanned {len(id_list)} ids at {b} bps", markup=False)
+
+    rep = D.doctor(open_bus, id_list, rates, lims, progress)
+    bad = bool(rep["duplicates"]) or any(f["severity"] == "error" for s in rep["servos"] for f in s["findings"])
+    if _fmt(ctx, fmt) is InfoFormat.json:
+        emit_json(rep)
+        if bad:
+            raise typer.Exit(1)
+        return
+    out = stdout_console()
+    _table(
+        [
+            {
+                "id": s["id"],
+                "baud": s["baud"],
+                "model": s["model_name"],
+                "fw": s["firmware"],
+                "V": f"{s['voltage_v']:.1f}",
+                "°C": s["temperature_c"],
+                "torque": "on" if s["torque_enable"] else "off",
+                "errors": ", ".join(s["errors"]) or "-",
+                "findings": len(s["findings"]),
+            }
+            for s in rep["servos"]
+        ],
+        ["id", "baud", "model", "fw", "V", "°C", "torque", "errors", "findings"],
+    )
+    for d in rep["duplicates"]:
+        out.print(f"duplicate: {d['what']}; {d['fix']}", markup=False, highlight=False)
+    for s in rep["servos"]:
+        for f in s["findings"]:
+            if f["severity"] != "info":
+                out.print(f"id {s['id']} {f['severity']}: {f['what']}; {f['fix']}", markup=False, highlight=False)
+    if rep["missing_ids"]:
+        out.print(f"not found: ids {', '.join(map(str, rep['missing_ids']))} of the model", markup=False)
+    if not rep["servos"] and not rep["duplicates"]:
+        out.print(f"no servo answered at {', '.join(map(str, rates))} bps: check power, cable and port", markup=False)
+    if bad:
+        raise typer.Exit(1)
+
+
+def _bauds(text: str) -> list[int]:
+    out = []
+    for b in text.split(","):
+        try:
+            v = int(b.strip())
+        except ValueError:
+            raise UsageError(f"{b!r} is not a baud rate", where="--bauds") from None
+        if not 1200 <= v <= 4_500_000:
+            raise UsageError(f"{v} is not a baud rate a servo bus runs at", where="--bauds")
+        out.append(v)
+    return out
+
+
+@servo_app.command("set-id")
+@handle_errors
+def set_id_cmd(
+    ctx: typer.Context,
+    old: int = typer.Argument(..., help="The servo's id now."),
+    new: int = typer.Argument(..., help="Its new id (0…252; must be free)."),
+    yes: bool = typer.Option(False, "--yes", help="Confirm (the id is EEPROM)."),
+) -> None:
+    """Give one servo a new id: refused if no servo or two answer OLD, if NEW is taken, or if the
+    servo's torque is on."""
+    from ..servo import doctor as D
+
+    if not yes:
+        raise UsageError(f"this rewrites servo {old}'s id in EEPROM; add --yes to confirm")
+    bus = _bus(ctx)
+    try:
+        D.set_id(bus, old, new)
+    finally:
+        bus.close()
+    stdout_console().print(f"servo {old} is now id {new}", markup=False)
+
+
+@servo_app.command("set-baud")
+@handle_errors
+def set_baud_cmd(
+    ctx: typer.Context,
+    bps: int = typer.Argument(..., help="The new baud rate (an AX rate: 1000000, 57600, …)."),
+    ids: str = typer.Option(..., "--ids", "-i", help="Servos to move (each must answer at --baud now)."),
+    yes: bool = typer.Option(False, "--yes", help="Confirm (the baud rate is EEPROM)."),
+) -> None:
+    """Move servos from the bus's --baud to a new rate: refused if one does not answer cleanly, has
+    its torque on, or if a servo at the new rate already uses one of the ids."""
+    from ..servo import doctor as D
+
+    id_list = parse_ids(ids)
+    D.baud_value(bps)
+    if not yes:
+        raise UsageError(f"this rewrites the baud rate of ids {ids} in EEPROM; add --yes to confirm")
+    c: _Ctx = ctx.obj
+    bus = _bus(ctx)
+    try:
+        D.set_baud(bus, lambda: Bus(open_transport(c.port, bps), timeout=c.timeout, retries=0), id_list, bps)
+    finally:
+        bus.close()
+    stdout_console().print(f"ids {ids} now talk at {bps} bps (use --baud {bps})", markup=False)
+
+
+MONITOR_COLS = [
+    "t",
+    "id",
+    "position",
+    "angle_deg",
+    "speed_rpm",
+    "load_pct",
+    "voltage_v",
+    "temperature_c",
+    "moving",
+    "errors",
+]
+
+
+def _sample(bus: Bus, i: int) -> dict[str, Any]:
+    """One servo's state, or its error (a multi-id monitor reports every id it can)."""
+    from ..errors import ServoError
+
+    try:
+        pkt = bus.transaction(i, P.READ, bytes((36, 11)), 11)
+    except ServoError as exc:
+        return {"id": i, "error": exc.message}
+    b = pkt.params
+    return {
+        "id": i,
+        "position": b[0] | (b[1] << 8),
+        "angle_deg": round(float(posemod.deg_from_position(b[0] | (b[1] << 8))), 3),
+        "speed_rpm": round(speed_to_rpm(b[2] | (b[3] << 8)), 3),
+        "load_pct": round(load_to_percent(b[4] | (b[5] << 8)), 2),
+        "voltage_v": voltage_to_volts(b[6]),
+        "temperature_c": b[7],
+        "moving": bool(b[10]),
+        "errors": P.error_messages(pkt.code),
+    }
+
+
+def _alarm(row: dict[str, Any], vmin: float, vmax: float) -> list[str]:
+    if "error" in row:
+        return ["no reply"]
+    out = []
+    if row["temperature_c"] >= 60:
+        out.append("hot")
+    if not vmin <= row["voltage_v"] <= vmax:
+        out.append("voltage")
+    if abs(row["load_pct"]) >= 80:
+        out.append("load")
+    out += row["errors"]
+    return out
+
+
+def _live_table(rows: list[dict[str, Any]], vmin: float, vmax: float) -> Table:
+    t = Table(show_edge=False, header_style="bold", title="servo monitor (Ctrl-C stops)")
+    for c in ["id", "pos", "angle °", "rpm", "load %", "V", "°C", "moving", "alarms"]:
+        t.add_column(c, justify="right")
+    for r in rows:
+        al = _alarm(r, vmin, vmax)
+        if "error" in r:
+            t.add_row(str(r["id"]), "-", "-", "-", "-", "-", "-", "-", f"[red]{r['error']}[/red]")
+            continue
+
+        def col(v: str, flag: bool) -> str:
+            return f"[bold red]{v}[/bold red]" if flag else v
+
+        t.add_row(
+            str(r["id"]),
+            str(r["position"]),
+            f"{r['angle_deg']:.1f}",
+            f"{r['speed_rpm']:.1f}",
+            col(f"{r['load_pct']:.0f}", "load" in al),
+            col(f"{r['voltage_v']:.1f}", "voltage" in al),
+            col(str(r["temperature_c"]), "hot" in al),
+            "yes" if r["moving"] else "",
+            col(", ".join(al), bool(al)),
+        )
+    return t
+
+
 @servo_app.command("monitor")
 @handle_errors
 def monitor_cmd(
@@ -273,47 +596,112 @@ def monitor_cmd(
     ids: str = IdsOpt,
     interval: float = typer.Option(0.5, "--interval", help="Seconds between samples."),
     count: int = typer.Option(0, "--count", "-n", help="Samples to take (0 = until Ctrl-C)."),
+    live: bool = typer.Option(False, "--live", help="A table refreshing in place on stderr, alarms in red."),
+    csv_path: Optional[Path] = typer.Option(None, "--csv", help="Also log every sample to this CSV file."),
 ) -> None:
-    """Position, speed, load, voltage and temperature of several servos, as JSON Lines on stdout."""
+    """Position, speed, load, voltage and temperature of several servos: JSON Lines on stdout, a
+    live table (--live: temperature ≥ 60 °C, voltage outside the servo's limits, load ≥ 80 % and
+    error bits in red), a CSV log (--csv, for `servo plot`). A servo that does not answer is
+    reported (its row says so) and the others go on."""
+    import csv
     import json
+    import math
 
+    if not (math.isfinite(interval) and 0.0 <= interval <= 3600):
+        raise UsageError(f"{interval} must be seconds in [0, 3600]", where="--interval")
+    if count < 0:
+        raise UsageError(f"{count} must be ≥ 0", where="--count")
     bus = _bus(ctx)
     id_list = parse_ids(ids)
-    k = 0
-    while count == 0 or k < count:
-        t = time.time()
-        rows = []
+    vmin, vmax = 6.0, 14.0
+    try:  # the servos' own voltage limits (first that answers)
         for i in id_list:
-            s = bus.state(i)
-            rows.append(
-                {
-                    "id": i,
-                    "position": s["present_position"],
-                    "angle_deg": round(float(posemod.deg_from_position(s["present_position"])), 3),
-                    "speed_rpm": round(speed_to_rpm(s["present_speed"]), 3),
-                    "load_pct": round(load_to_percent(s["present_load"]), 2),
-                    "voltage_v": voltage_to_volts(s["present_voltage"]),
-                    "temperature_c": s["present_temperature"],
-                    "moving": bool(s["moving"]),
-                }
-            )
-        sys.stdout.write(json.dumps({"t": round(t, 3), "servos": rows}) + "\n")
-        sys.stdout.flush()
-        k += 1
-        if count == 0 or k < count:
-            time.sleep(max(0.0, interval - (time.time() - t)))
+            try:
+                vmin, vmax = bus.read(i, "min_voltage_limit") / 10, bus.read(i, "max_voltage_limit") / 10
+                break
+            except Exception:
+                continue
+    finally:
+        pass
+    fh = None
+    writer = None
+    if csv_path is not None:
+        fh = open(csv_path, "w", newline="", encoding="utf-8")
+        writer = csv.writer(fh)
+        writer.writerow(MONITOR_COLS)
+    live_ctx = None
+    if live:
+        from rich.live import Live
+
+        live_ctx = Live(console=err_console, refresh_per_second=8, transient=False)
+        live_ctx.start()
+    k = 0
+    failed = 0
+    try:
+        while count == 0 or k < count:
+            t = time.time()
+            rows = [_sample(bus, i) for i in id_list]
+            failed += sum("error" in r for r in rows)
+            if not live:
+                sys.stdout.write(json.dumps({"t": round(t, 3), "servos": rows}) + "\n")
+                sys.stdout.flush()
+            else:
+                live_ctx.update(_live_table(rows, vmin, vmax))
+            if writer is not None:
+                for r in rows:
+                    writer.writerow(
+                        [round(t, 3), r["id"]]
+                        + [
+                            ("" if "error" in r else (";".join(r[c]) if c == "errors" else r[c]))
+                            for c in MONITOR_COLS[2:]
+                        ]
+                    )
+                fh.flush()
+            k += 1
+            if count == 0 or k < count:
+                time.sleep(max(0.0, interval - (time.time() - t)))
+    except KeyboardInterrupt:
+        pass
+    finally:
+        if live_ctx is not None:
+            live_ctx.stop()
+        if fh is not None:
+            fh.close()
+        bus.close()
+    if failed:
+        warn(f"{failed} servo readings got no valid reply (see their rows)")
+        raise typer.Exit(1)
+
+
+@servo_app.command("plot")
+@handle_errors
+def plot_cmd(
+    log: Path = typer.Argument(..., help="A CSV log of servo monitor --csv."),
+    out: Path = typer.Option(..., "-o", "--out", help="PNG to write."),
+) -> None:
+    """Position, load, temperature and voltage over time, one panel each, a line per servo."""
+    from ..servo.plot import plot_log
+
+    plot_log(log, out)
+    emit_json({"output": str(out), "bytes": out.stat().st_size})
 
 
 @servo_app.command("emulate")
 @handle_errors
 def emulate_cmd(
     ids: str = typer.Option("1-18", "--ids", "-i", help="Ids of the simulated servos."),
-    baud: int = typer.Option(DEFAULT_BAUD, "--baud", "-b", help="Nominal baud rate (a pseudo-terminal has none)."),
+    baud: int = typer.Option(
+        DEFAULT_BAUD, "--baud", "-b", help="The servos' baud rate: a client that sets another speed gets no reply."
+    ),
     return_delay_us: Optional[float] = typer.Option(
         None, "--return-delay-us", help="Reply delay (default: each servo's Return Delay Time register, 500 µs)."
     ),
     fault: Optional[str] = typer.Option(None, "--fault", help="Inject faults: drop=0.01,corrupt=0.01[,seed=N]."),
     init: bool = typer.Option(True, "--init/--center", help="Start at the built-in model's init pose (else 512)."),
+    duplicate: list[int] = typer.Option([], "--duplicate", help="Add a second servo with this id (repeatable)."),
+    preset: list[str] = typer.Option(
+        [], "--set", help="ID:REGISTER=VALUE at start, e.g. 5:present_temperature=75, 7:error=32 (repeatable)."
+    ),
 ) -> None:
     """Serve a simulated AX-12 bus on a pseudo-terminal until stopped.
 
@@ -327,7 +715,17 @@ def emulate_cmd(
 
         r = builtin()
         positions = {m.id: m.init for m in r.motors}
-    bus = SimBus.with_ids(id_list, positions, faults=Faults.parse(fault), return_delay_us=return_delay_us)
+    from ..servo.transport import parse_presets
+
+    bus = SimBus.with_ids(
+        id_list,
+        positions,
+        duplicates=duplicate,
+        presets=parse_presets(preset),
+        faults=Faults.parse(fault),
+        return_delay_us=return_delay_us,
+        baud=baud,
+    )
     stop = {"flag": False}
 
     def _stop(*_: Any) -> None:

@@ -302,19 +302,23 @@ def _f(v: float) -> str:
     return s if "e" not in s else f"{v:.6f}"
 
 
+def page_lines(p: Page) -> list[str]:
+    """A page as RoboPlus writes it, ``page_begin`` … ``page_end``."""
+    out = ["page_begin", f"name={p.name}", "compliance=" + " ".join(map(str, p.compliance))]
+    out.append(f"play_param={p.next} {p.exit} {p.repeat} {_f(p.speed_rate)} {p.inertial_force}")
+    for s in p.steps:
+        out.append("step=" + " ".join(map(str, s.positions)) + f" {s.pause_s:.3f} {s.time_s:.3f}")
+    out.append("page_end")
+    return out
+
+
 def dumps(m: Motion) -> bytes:
     """The file RoboPlus would write: CRLF line ends, a BOM for v1.01."""
     out = ["type=motion", f"version={m.version}", "enable=" + " ".join(map(str, m.enable))]
     if m.motor_type is not None or m.version == "1.01":
         out.append("motor_type=" + " ".join(map(str, m.motor_type or (0,) * N_IDS)))
     for p in m.pages:
-        out.append("page_begin")
-        out.append(f"name={p.name}")
-        out.append("compliance=" + " ".join(map(str, p.compliance)))
-        out.append(f"play_param={p.next} {p.exit} {p.repeat} {_f(p.speed_rate)} {p.inertial_force}")
-        for s in p.steps:
-            out.append("step=" + " ".join(map(str, s.positions)) + f" {s.pause_s:.3f} {s.time_s:.3f}")
-        out.append("page_end")
+        out += page_lines(p)
     text = "\r\n".join(out) + "\r\n"
     data = text.encode("utf-8")
     return (b"\xef\xbb\xbf" + data) if m.version == "1.01" else data
@@ -322,3 +326,32 @@ def dumps(m: Motion) -> bytes:
 
 def write(m: Motion, path: str | os.PathLike[str]) -> None:
     write_atomic(path, dumps(m))
+
+
+def splice(data: bytes, pages: dict[int, Page]) -> bytes:
+    """The file ``data`` with the pages numbered in ``pages`` replaced, every other byte as it
+    was (line ends, BOM, stray bytes, decimal commas of untouched pages)."""
+    crlf = b"\r\n" in data
+    nl = b"\r\n" if crlf else b"\n"
+    lines = data.split(b"\n")
+    out: list[bytes] = []
+    k = 0
+    skipping = False
+    for ln in lines:
+        bare = ln.rstrip(b"\r").strip()
+        if bare.endswith(b"page_begin") and bare.lstrip(b"\xef\xbb\xbf") == b"page_begin":
+            k += 1
+            if k in pages:
+                skipping = True
+                text = nl.join(x.encode("utf-8") for x in page_lines(pages[k]))
+                out.append(text + b"\r" if crlf else text)  # the join below adds the last \n
+                continue
+        if skipping:
+            if bare == b"page_end":
+                skipping = False
+            continue
+        out.append(ln)
+    missing = set(pages) - set(range(1, k + 1))
+    if missing:
+        raise MotionError(f"no page {min(missing)} in the file (it has {k})")
+    return b"\n".join(out)

@@ -39,3 +39,42 @@ def send_pose(bus: Bus, goals: dict[int, int], speed: int | None = None) -> int:
     if speed is None:
         return bus.sync_write("goal_position", goals)
     return bus.sync_write_goal_speed({i: (p, speed) for i, p in goals.items()})
+
+
+DEFAULT_MOVE_S = 1.0
+
+
+def move_speeds(present: dict[int, int], goals: dict[int, int], time_s: float) -> dict[int, int]:
+    """Moving speeds (1…1023, 0.111 rpm a unit) that bring every servo from ``present`` to
+    ``goals`` in ``time_s`` (the slowest a servo can go is 1: 0.111 rpm)."""
+    out = {}
+    for i, g in goals.items():
+        deg = abs(g - present.get(i, g)) * 300.0 / 1024.0
+        rpm = deg / max(time_s, 1e-6) / 6.0
+        out[i] = int(min(1023, max(1, -(-rpm // 0.111))))  # round up: arrive in time, not later
+    return out
+
+
+def servo_states(bus: Bus, ids) -> dict[int, dict[str, int]]:
+    """Per id: ``present_position``, ``torque_enable``, ``torque_limit`` and the status ``error``
+    byte (one READ of 24…37 each)."""
+    from . import protocol as P
+
+    out = {}
+    for i in ids:
+        pkt = bus.transaction(i, P.READ, bytes((24, 14)), 14)
+        b = pkt.params
+        out[i] = {
+            "torque_enable": b[0],
+            "torque_limit": b[10] | (b[11] << 8),
+            "present_position": b[12] | (b[13] << 8),
+            "error": pkt.code,
+        }
+    return out
+
+
+def readiness(states: dict[int, dict[str, int]]) -> tuple[list[int], dict[int, int]]:
+    """``(ids with the torque off (or no torque left), {id: error byte} of those in an error state)``."""
+    off = [i for i, s in states.items() if not s["torque_enable"] or s["torque_limit"] == 0]
+    bad = {i: s["error"] for i, s in states.items() if s["error"]}
+    return off, bad

@@ -57,6 +57,7 @@ class SimServo:
         self._pos = float(position)
         self._t = clock()
         self.pending: tuple[int, bytes] | None = None
+        self.forced_error = 0
         self.factory(servo_id)
         self._set(36, int(position))
         self._set(30, int(position))
@@ -86,12 +87,19 @@ class SimServo:
     def id(self) -> int:
         return self.regs[3]
 
+    def hears(self, baud: int | None) -> bool:
+        """Whether bytes sent at ``baud`` reach this servo (within 3 % of its Baud Rate)."""
+        if baud is None:
+            return True
+        mine = 2_000_000 / (self.regs[4] + 1)
+        return abs(baud - mine) <= 0.03 * mine
+
     def update(self) -> None:
         """Advance the motion model to now."""
         now = self.clock()
         dt, self._t = now - self._t, now
         goal = self._get(30)
-        if not self.regs[24] or dt <= 0:
+        if not self.regs[24] or dt <= 0 or self._get(34) == 0:
             self._set(38, 0)
             self.regs[46] = 0
             return
@@ -191,50 +199,105 @@ class SimServo:
             sid = sid if pkt.id != P.BROADCAST else 1
         else:
             err = 1 << 6
+        err |= self.alarms()
         if broadcast:
             return None
         if instr == P.PING or (instr == P.READ and level >= 1) or level >= 2:
             return P.status(sid if instr == P.RESET else self.id, err, data)
         return None
 
+    def alarms(self) -> int:
+        """The standing error bits: input voltage (0) outside the limits, overheating (2) beyond
+        the temperature limit, and any forced bits (``forced_error``: an overload, say). A bit of
+        the Shutdown register cuts the torque (Torque Limit → 0), as the AX-12 does."""
+        bits = self.forced_error
+        v = self.regs[42]
+        if not self.regs[12] <= v <= self.regs[13]:
+            bits |= 1 << 0
+        if self.regs[43] > self.regs[11]:
+            bits |= 1 << 2
+        if bits & self.regs[18]:
+            self._set(34, 0)
+        return bits
+
 
 @dataclass
 class SimBus:
-    """Several simulated servos on one bus."""
+    """Several simulated servos on one bus. ``servos`` is keyed by slot, not id: two servos can
+    share an id (both then answer, and their replies collide on the wire as a wired AND of the
+    two byte streams). ``baud``: the servos' initial speed (their Baud Rate register); bytes sent
+    at another speed are noise to a servo and get no reply."""
 
     servos: dict[int, SimServo] = field(default_factory=dict)
     faults: Faults = field(default_factory=Faults)
     return_delay_us: float | None = None
+    baud: int | None = None
 
     def __post_init__(self) -> None:
         self.rng = random.Random(self.faults.seed)
         self.decoder = P.StreamDecoder()
 
     @classmethod
-    def with_ids(cls, ids, positions: dict[int, int] | None = None, **kw) -> SimBus:
+    def with_ids(
+        cls,
+        ids,
+        positions: dict[int, int] | None = None,
+        duplicates=(),
+        presets: dict[int, dict[str, int]] | None = None,
+        **kw,
+    ) -> SimBus:
+        """Servos ``ids`` (at ``positions``), a second servo for each id in ``duplicates``, and
+        register ``presets`` ``{id: {register name or "error": value}}`` applied to every servo
+        of that id."""
         positions = positions or {}
-        return cls({i: SimServo(i, positions.get(i, 512)) for i in ids}, **kw)
+        servos = [SimServo(i, positions.get(i, 512)) for i in ids]
+        servos += [SimServo(i, positions.get(i, 512)) for i in duplicates]
+        from .control_table import register
+
+        baud = kw.get("baud")
+        for sv in servos:
+            if baud:
+                sv._set(4, max(0, min(254, round(2_000_000 / baud - 1))))
+            for name, value in (presets or {}).get(sv.id, {}).items():
+                if name == "error":
+                    sv.forced_error = int(value)
+                else:
+                    sv._set(register(name).address, int(value))
+        return cls(dict(enumerate(servos)), **kw)
+
+    def by_id(self, servo_id: int) -> list[SimServo]:
+        return [s for s in self.servos.values() if s.id == servo_id]
 
     def reply_delay_s(self, servo_id: int) -> float:
         if self.return_delay_us is not None:
             return self.return_delay_us * 1e-6
-        s = self.servos.get(servo_id)
-        return (s.regs[5] * 2e-6) if s else 0.0
+        s = self.by_id(servo_id)
+        return (s[0].regs[5] * 2e-6) if s else 0.0
 
-    def feed(self, data: bytes) -> list[tuple[int, bytes]]:
-        """Bytes from the host → ``[(servo id, status bytes), …]`` to send back."""
+    def feed(self, data: bytes, baud: int | None = None) -> list[tuple[int, bytes]]:
+        """Bytes from the host (sent at ``baud``, None = any) → ``[(servo id, status bytes), …]``
+        to send back. A servo whose Baud Rate register is more than 3 % off ``baud`` sees only
+        framing errors and stays silent."""
         out: list[tuple[int, bytes]] = []
         for pkt in self.decoder.feed(data):
-            out.extend(self.handle(pkt))
+            replies = self.handle(pkt, baud)
+            if len(replies) > 1:  # servos talk at once: the line carries the AND of their bytes,
+                # each a byte time after the last (replies are never aligned to the bit)
+                n = max(len(r) + k for k, (_, r) in enumerate(replies))
+                mixed = bytearray(b"\xff" * n)
+                for k, (_, r) in enumerate(replies):
+                    for j, b in enumerate(r):
+                        mixed[k + j] &= b
+                replies = [(replies[0][0], bytes(mixed))]
+            out.extend(replies)
         return out
 
-    def handle(self, pkt: P.Packet) -> list[tuple[int, bytes]]:
+    def handle(self, pkt: P.Packet, baud: int | None = None) -> list[tuple[int, bytes]]:
         if pkt.code == P.SYNC_WRITE and pkt.id == P.BROADCAST:
-            self._sync_write(pkt.params)
+            self._sync_write(pkt.params, baud)
             return []
-        targets = (
-            list(self.servos.values()) if pkt.id == P.BROADCAST else [s for s in self.servos.values() if s.id == pkt.id]
-        )
+        targets = list(self.servos.values()) if pkt.id == P.BROADCAST else self.by_id(pkt.id)
+        targets = [s for s in targets if s.hears(baud)]
         out = []
         for s in targets:
             reply = s.handle(pkt)
@@ -250,7 +313,7 @@ class SimBus:
             out.append((s.id, reply))
         return out
 
-    def _sync_write(self, params: bytes) -> None:
+    def _sync_write(self, params: bytes, baud: int | None = None) -> None:
         if len(params) < 2:
             return
         address, n = params[0], params[1]
@@ -260,8 +323,32 @@ class SimBus:
         for k in range(0, len(body), n + 1):
             sid = body[k]
             for s in self.servos.values():
-                if s.id == sid:
+                if s.id == sid and s.hears(baud):
                     s._write(address, bytes(body[k + 1 : k + 1 + n]))
+
+
+def client_baud(fd: int) -> int | None:
+    """The speed a client set on the terminal ``fd`` (Linux ``TCGETS2``, else termios), or None."""
+    try:
+        import fcntl
+        import struct
+
+        buf = fcntl.ioctl(fd, 0x802C542A, b"\0" * 44)  # TCGETS2: struct termios2
+        _, ospeed = struct.unpack_from("II", buf, 36)
+        if ospeed:
+            return int(ospeed)
+    except (OSError, ImportError, ValueError):
+        pass
+    try:
+        import termios
+
+        speed = termios.tcgetattr(fd)[5]
+        for name in dir(termios):
+            if name.startswith("B") and name[1:].isdigit() and getattr(termios, name) == speed:
+                return int(name[1:])
+    except Exception:  # not a terminal: no speed to compare
+        return None
+    return None
 
 
 def serve_pty(bus: SimBus, on_ready: Callable[[str], None], stop: Callable[[], bool]) -> None:
@@ -284,7 +371,7 @@ def serve_pty(bus: SimBus, on_ready: Callable[[str], None], stop: Callable[[], b
             except OSError:
                 time.sleep(0.01)
                 continue
-            for sid, reply in bus.feed(data):
+            for sid, reply in bus.feed(data, client_baud(slave)):
                 delay = bus.reply_delay_s(sid)
                 if delay:
                     time.sleep(delay)

@@ -57,15 +57,16 @@ def parse_ids(text: str) -> list[int]:
 class SimTransport:
     """In-process simulated bus: writes go to the simulator, its replies are read back."""
 
-    def __init__(self, bus: SimBus, name: str = "sim://") -> None:
+    def __init__(self, bus: SimBus, name: str = "sim://", baud: int | None = None) -> None:
         self.bus = bus
         self.name = name
+        self.baud = baud
         self.buf = bytearray()
         self.written = 0
 
     def write(self, data: bytes) -> None:
         self.written += len(data)
-        for _sid, reply in self.bus.feed(bytes(data)):
+        for _sid, reply in self.bus.feed(bytes(data), self.baud):
             self.buf += reply
 
     def read(self, n: int, timeout: float) -> bytes:
@@ -157,11 +158,45 @@ def latency_warning(port: str) -> str | None:
     )
 
 
+def parse_presets(items: list[str], where: str = "--set") -> dict[int, dict[str, int]]:
+    """``["5:present_temperature=75", "3:error=32"]`` → ``{5: {"present_temperature": 75}, …}``."""
+    from ..errors import UsageError
+    from .control_table import register
+
+    out: dict[int, dict[str, int]] = {}
+    for item in items:
+        head, _, value = item.partition("=")
+        sid, _, name = head.partition(":")
+        try:
+            i, v = int(sid), int(value)
+            if name != "error":
+                register(name)
+        except (ValueError, UsageError):
+            raise UsageError(f"{item!r}: expected ID:REGISTER=VALUE (or ID:error=BITS)", where=where) from None
+        out.setdefault(i, {})[name] = v
+    return out
+
+
+def sim_bus(port: str) -> SimBus:
+    """The simulator a ``sim://`` URL describes: ``ids=1-18``, ``fault=drop=0.01``, ``baud=N`` (the
+    bus's speed), ``dup=3,5`` (a second servo with each id), ``set=5:present_temperature=75;…``."""
+    from ..errors import UsageError
+
+    q = parse_qs(urlparse(port).query)
+    ids = parse_ids(q.get("ids", ["1-18"])[0])
+    faults = Faults.parse(q.get("fault", [""])[0])
+    try:
+        baud = int(q["baud"][0]) if "baud" in q else None
+        dups = [int(x) for x in q.get("dup", [""])[0].split(",") if x]
+    except ValueError:
+        raise UsageError("sim://: baud and dup take integers", where=port) from None
+    presets = parse_presets([x for x in q.get("set", [""])[0].split(";") if x], where=port)
+    return SimBus.with_ids(ids, duplicates=dups, presets=presets, faults=faults, baud=baud)
+
+
 def open_transport(port: str, baud: int = DEFAULT_BAUD) -> Transport:
-    """``sim://[?ids=1-18&fault=drop=0.01]`` → in-process simulator; anything else → pyserial."""
+    """``sim://[?ids=1-18&fault=drop=0.01&baud=57600&dup=3]`` → the in-process simulator (see
+    :func:`sim_bus`); anything else → pyserial."""
     if port.startswith("sim://"):
-        q = parse_qs(urlparse(port).query)
-        ids = parse_ids(q.get("ids", ["1-18"])[0])
-        faults = Faults.parse(q.get("fault", [""])[0])
-        return SimTransport(SimBus.with_ids(ids, faults=faults), port)
+        return SimTransport(sim_bus(port), port, baud)
     return SerialTransport(port, baud)
