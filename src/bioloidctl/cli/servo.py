@@ -91,7 +91,7 @@ def scan_cmd(
 ) -> None:
     """Ping every id of a range (optionally at several baud rates) and list those that answer."""
     id_list = parse_ids(ids)
-    rates = [int(b) for b in bauds.split(",")] if bauds else [ctx.obj.baud]
+    rates = _bauds(bauds) if bauds else [ctx.obj.baud]
     found: dict[int, list[int]] = {}
     for rate in rates:
         ctx.obj.baud = rate
@@ -109,6 +109,12 @@ def scan_cmd(
     else:
         for rate, v in found.items():
             stdout_console().print(f"{rate} bps: {len(v)} servo(s): {', '.join(map(str, v)) or '-'}")
+    if not all_ids:
+        warn(
+            f"no servo answered at {', '.join(map(str, rates))} bps: check power, cable, port and baud "
+            "(servo doctor tries every AX rate)"
+        )
+        raise typer.Exit(1)
 
 
 @servo_app.command("ping")
@@ -414,30 +420,32 @@ def doctor_cmd(
         err_console.print(f"scanned {len(id_list)} ids at {b} bps", markup=False)
 
     rep = D.doctor(open_bus, id_list, rates, lims, progress)
-    bad = bool(rep["duplicates"]) or any(f["severity"] == "error" for s in rep["servos"] for f in s["findings"])
+    bad = not rep["servos"] or bool(rep["duplicates"])
+    bad = bad or any(f["severity"] == "error" for s in rep["servos"] for f in s["findings"])
     if _fmt(ctx, fmt) is InfoFormat.json:
         emit_json(rep)
         if bad:
             raise typer.Exit(1)
         return
     out = stdout_console()
-    _table(
-        [
-            {
-                "id": s["id"],
-                "baud": s["baud"],
-                "model": s["model_name"],
-                "fw": s["firmware"],
-                "V": f"{s['voltage_v']:.1f}",
-                "°C": s["temperature_c"],
-                "torque": "on" if s["torque_enable"] else "off",
-                "errors": ", ".join(s["errors"]) or "-",
-                "findings": len(s["findings"]),
-            }
-            for s in rep["servos"]
-        ],
-        ["id", "baud", "model", "fw", "V", "°C", "torque", "errors", "findings"],
-    )
+    if rep["servos"]:
+        _table(
+            [
+                {
+                    "id": s["id"],
+                    "baud": s["baud"],
+                    "model": s["model_name"],
+                    "fw": s["firmware"],
+                    "V": f"{s['voltage_v']:.1f}",
+                    "°C": s["temperature_c"],
+                    "torque": "on" if s["torque_enable"] else "off",
+                    "errors": ", ".join(s["errors"]) or "-",
+                    "findings": len(s["findings"]),
+                }
+                for s in rep["servos"]
+            ],
+            ["id", "baud", "model", "fw", "V", "°C", "torque", "errors", "findings"],
+        )
     for d in rep["duplicates"]:
         out.print(f"duplicate: {d['what']}; {d['fix']}", markup=False, highlight=False)
     for s in rep["servos"]:
@@ -447,7 +455,8 @@ def doctor_cmd(
     if rep["missing_ids"]:
         out.print(f"not found: ids {', '.join(map(str, rep['missing_ids']))} of the model", markup=False)
     if not rep["servos"] and not rep["duplicates"]:
-        out.print(f"no servo answered at {', '.join(map(str, rates))} bps: check power, cable and port", markup=False)
+        warn(f"no servo answered at {', '.join(map(str, rates))} bps: check power, cable and port")
+        bad = True
     if bad:
         raise typer.Exit(1)
 
