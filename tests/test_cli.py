@@ -91,7 +91,9 @@ def test_fk_batch_jsonl_and_csv(cli):
     recs = [json.loads(x) for x in r.out.splitlines()]
     assert len(recs) == 3
     single = json.loads(cli("fk", "--positions", "13=300", "--frames", "r_hand,r_ankle", "--format", "json").out)
-    assert recs[1]["frames"] == single["frames"]
+    for n in ("r_hand", "r_ankle"):  # the batch path and the single path agree (to rounding)
+        assert recs[1]["frames"][n]["relative_to"] == single["frames"][n]["relative_to"]
+        np.testing.assert_allclose(recs[1]["frames"][n]["matrix"], single["frames"][n]["matrix"], atol=1e-12)
     r = cli("fk", "--input", "-", "--frames", "r_hand,r_ankle", "--format", "csv", input="\n".join(lines))
     rows = list(csv.DictReader(io.StringIO(r.out)))
     assert len(rows) == 6 and rows[0]["frame"] == "r_hand" and rows[3]["pose"] == "1"
@@ -99,8 +101,22 @@ def test_fk_batch_jsonl_and_csv(cli):
 
 
 def test_fk_table(cli):
-    r = cli("fk", "--pose", "init", "--frames", "r_foot")
+    r = cli("fk", "--pose", "init", "--frames", "r_foot", "--format", "table")
     assert r.code == 0 and "r_foot" in r.out and "-213.277" in r.out
+    r = cli("fk", "--pose", "init", "--frames", "r_foot")  # stdout is a pipe: JSON Lines, not a table
+    rec = json.loads(r.out)
+    assert rec["frames"]["r_foot"]["position_mm"][1] == pytest.approx(-213.277, abs=1e-3)
+
+
+def test_fk_streams_and_stops_at_a_bad_line(cli):
+    lines = "\n".join(['{"angles_deg": {"1": 0}}', "not json", '{"angles_deg": {"1": 5}}']) + "\n"
+    r = cli("fk", "--input", "-", "--frames", "r_hand", "--format", "jsonl", input=lines)
+    assert r.code == 1 and len(r.out.splitlines()) == 1  # the line before the bad one, then stop
+    assert r.err.strip() == "error: stdin:2: not valid JSON (invalid literal, expected 'null')" or "stdin:2" in r.err
+    r = cli("fk", "--input", "-", "--frames", "r_hand", "--format", "jsonl", "--keep-going", input=lines)
+    recs = [json.loads(x) for x in r.out.splitlines()]
+    assert r.code == 1 and len(recs) == 3 and recs[1]["line"] == 2 and "not valid JSON" in recs[1]["error"]
+    assert recs[2]["angles_deg"]["1"] == 5.0
 
 
 def test_fk_limit_warning_and_strict(cli):
@@ -123,7 +139,7 @@ def test_fk_limit_warning_and_strict(cli):
         (["fk", "--positions", "1=2000"], None, "outside 0…1023"),
         (["fk", "--frames", "r_knee"], None, "unknown frame 'r_knee'"),
         (["fk", "--pose", "sit"], None, "unknown pose 'sit'"),
-        (["fk", "--input", "-"], '{"angles_deg": {"1": 0}}\nnot json\n', "stdin:2: not valid JSON"),
+        (["fk", "--input", "-"], 'not json\n{"angles_deg": {"1": 0}}\n', "stdin:1: not valid JSON"),
         (["fk", "--input", "-"], '{"angles_deg": [1, 2]}\n', "has 2 values, the model has 18 motors"),
         (["fk", "--input", "/nonexistent.jsonl"], None, "no such file"),
         (["fk", "--model", "/nonexistent.rbt"], None, "no such file"),

@@ -215,5 +215,15 @@ def _csv_cell(v: Any) -> Any:
     return v
 
 
+def default_format() -> Format:
+    """The format of a command that defaults to a table: a table on a terminal, JSON Lines when
+    stdout is a pipe or a file (so that pipelines get data)."""
+    try:
+        tty = sys.stdout.isatty()
+    except (AttributeError, ValueError):
+        tty = False
+    return Format.table if tty else Format.jsonl
+
+
 def stdout_console() -> Console:
     return Console(highlight=False, soft_wrap=False, width=200 if not sys.stdout.isatty() else None)

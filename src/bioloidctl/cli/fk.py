@@ -10,10 +10,20 @@ import typer
 from rich.table import Table
 
 from .. import kinematics
-from ..errors import JointLimitError
+from ..errors import JointLimitError, UsageError
 from ..model import pose as posemod
 from . import options as opt
-from .common import Format, emit_csv, emit_json, emit_jsonl, handle_errors, parse_list, stdout_console, warn
+from .common import (
+    Format,
+    default_format,
+    emit_csv,
+    emit_json,
+    emit_jsonl,
+    handle_errors,
+    parse_list,
+    stdout_console,
+    warn,
+)
 
 CSV_HEADER = ["pose", "frame", "relative_to", "x_mm", "y_mm", "z_mm", "pitch_deg", "roll_deg", "yaw_deg"] + [
     f"r{i}{j}" for i in range(1, 4) for j in range(1, 4)
@@ -40,8 +50,13 @@ def fk_command(
     relative_to: Optional[str] = typer.Option(
         None, "--relative-to", "-r", help="Reference frame (default: torso for arm frames, pelvis for leg frames)."
     ),
-    fmt: Format = typer.Option(Format.table, "--format", help="Output format."),
+    fmt: Optional[Format] = typer.Option(
+        None, "--format", help="Output format (default: table on a terminal, jsonl in a pipe or file)."
+    ),
     strict: bool = typer.Option(False, "--strict", help="Make a pose outside the joint limits an error."),
+    keep_going: bool = typer.Option(
+        False, "--keep-going", help="--input: write a bad line as an error record and go on (exit 1 at the end)."
+    ),
 ) -> None:
     """Forward kinematics: the pose (position mm, pitch-roll-yaw deg, 4×4) of named frames.
 
@@ -53,7 +68,13 @@ def fk_command(
 
       echo '{"positions": {"13": 300}}' | bioloidctl fk --input - --frames r_ankle --format jsonl
     """
+    fmt = fmt if fmt is not None else default_format()
     robot = opt.load_model(model, limits)
+    if input is not None:
+        if angles is not None or positions is not None or pose is not None:
+            raise UsageError("--input cannot be combined with --angles, --positions or --pose")
+        _stream(robot, input, parse_list(frames), relative_to, fmt, strict, keep_going)
+        return
     q, labels, batch = opt.poses(robot, angles, positions, pose, input)
     violations = posemod.limit_violations(robot, q)
     if violations:
@@ -101,3 +122,126 @@ def fk_command(
                 cells = [f"{v:.3f}" for v in (*T[:3, 3], *pry)]
                 table.add_row(*([str(i)] if batch else []), n, ref, *[c.replace("-0.000", "0.000") for c in cells])
         stdout_console().print(table)
+
+
+def _stream(
+    robot, source: str, names: list[str] | None, relative_to: str | None, fmt: Format, strict: bool, keep_going: bool
+) -> None:
+    """FK of a JSON Lines batch, chunk by chunk (:mod:`.stream`)."""
+    import typer as _typer
+
+    from . import stream as S
+
+    parser = S.PoseParser(robot)
+    lw = S.LimitWarnings(robot, warn)
+    ids = [str(m) for m in robot.motor_ids]
+    tree = kinematics.tree_of(robot)
+    order = names if names is not None else tree.named_frames()
+    for n in order:
+        tree.frame(n)  # an unknown frame fails before any line is read
+    failed = 0
+    seen = 0  # lines before this chunk: the pose index of CSV and table rows
+    first = True
+    if fmt is Format.json:
+        S.write([b"["])
+    elif fmt is Format.csv:
+        S.write([(",".join(CSV_HEADER) + "\n").encode()])
+    table_rows: list[list[str]] = []
+    stop = None
+    for ch in S.chunks(source, parser, keep_going):
+        q = parser.stack(ch)
+        if strict and len(q):
+            v = posemod.limit_violations(robot, q)
+            if v:
+                S.write([b"]\n"] if fmt is Format.json and not first else [])
+                raise JointLimitError(f"{ch.labels[v[0].index]}: {v[0].message()}")
+        lw.check(q, ch.labels)
+        res = kinematics.fk(robot, q, order, relative_to) if len(q) else {}
+        per = {}
+        for n in order:
+            if not len(q):
+                break
+            ref, T = res[n]
+            T = S.tidy(np.ascontiguousarray(T))
+            per[n] = (
+                ref,
+                T,
+                S.tidy(np.ascontiguousarray(T[:, :3, 3])),
+                S.tidy(np.degrees(kinematics.matrix_to_pry(T))),
+            )
+        qt = S.tidy(q).tolist()
+        parts: list[bytes] = []
+        if fmt is Format.jsonl and not ch.errors:  # the common case, one comprehension
+            items = list(per.items())
+            dumps = S.dumps
+            parts = [
+                dumps(
+                    {
+                        "frames": {
+                            n: {"relative_to": ref, "position_mm": P[r], "pry_deg": R[r], "matrix": T[r]}
+                            for n, (ref, T, P, R) in items
+                        },
+                        "angles_deg": dict(zip(ids, qt[r])),
+                    }
+                )
+                + b"\n"
+                for r in ch.rows
+            ]
+            first = False
+            S.write(parts)
+            seen += len(ch.rows)
+            stop = ch.stop
+            if stop is not None:
+                break
+            continue
+        for k, row in enumerate(ch.rows):
+            line = ch.linenos[k]
+            if row < 0:
+                failed += 1
+                if fmt in (Format.jsonl, Format.json):
+                    rec = S.error_record(ch.errors[k], line).rstrip(b"\n")
+                    parts.append(rec + b"\n" if fmt is Format.jsonl else (b"" if first else b",") + rec)
+                    first = False
+                else:
+                    warn(ch.errors[k])
+                continue
+            if fmt in (Format.jsonl, Format.json):
+                rec = {
+                    "frames": {
+                        n: {"relative_to": ref, "position_mm": P[row], "pry_deg": R[row], "matrix": T[row]}
+                        for n, (ref, T, P, R) in per.items()
+                    },
+                    "angles_deg": dict(zip(ids, qt[row])),
+                }
+                b = S.dumps(rec)
+                parts.append(b + b"\n" if fmt is Format.jsonl else (b"" if first else b",") + b)
+                first = False
+            elif fmt is Format.csv:
+                for n, (ref, T, P, R) in per.items():
+                    cells = [str(seen + k), n, ref, *map(repr, P[row].tolist()), *map(repr, R[row].tolist())]
+                    cells += map(repr, T[row, :3, :3].reshape(9).tolist())
+                    parts.append((",".join(cells) + "\n").encode())
+            else:
+                for n, (ref, _T, P, R) in per.items():
+                    cells = [f"{v:.3f}".replace("-0.000", "0.000") for v in (*P[row], *R[row])]
+                    table_rows.append([str(seen + k), n, ref, *cells])
+        S.write(parts)
+        seen += len(ch.rows)
+        stop = ch.stop
+        if stop is not None:
+            break
+    if fmt is Format.json:
+        S.write([b"]\n"])
+    if fmt is Format.table:
+        table = Table(show_edge=False, header_style="bold")
+        for c in ["pose", "frame", "rel. to", "x mm", "y mm", "z mm", "pitch°", "roll°", "yaw°"]:
+            table.add_column(c, justify="left" if c in ("frame", "rel. to") else "right")
+        for r in table_rows:
+            table.add_row(*r)
+        stdout_console().print(table)
+    lw.close()
+    if stop is not None:
+        raise stop
+    if failed:
+        warn(f"{failed} line(s) failed")
+        raise _typer.Exit(1)
