@@ -11,6 +11,16 @@ def write_atomic(path: str | os.PathLike[str], data: bytes) -> None:
     """Write ``data`` to ``path`` through a temporary file in the same folder and a rename."""
     p = Path(path)
     parent = p.parent if str(p.parent) else Path(".")
+    if p.exists() or p.is_symlink():
+        import errno
+        import stat
+
+        try:
+            mode = os.stat(p).st_mode
+        except OSError:
+            mode = 0
+        if not stat.S_ISREG(mode):  # a device, a FIFO, a directory: never replaced by a file
+            raise OSError(errno.EINVAL, "not a regular file: refusing to replace it", str(p))
     try:
         fd, tmp = tempfile.mkstemp(prefix=f".{p.name}.", suffix=".tmp", dir=parent)
     except OSError as exc:  # name the file the user asked for, not the temporary one

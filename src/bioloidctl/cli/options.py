@@ -39,7 +39,10 @@ InputOpt = typer.Option(
 
 
 def load_model(path: Optional[Path], limits: Optional[Path], masses: Optional[Path] = None) -> Robot:
-    return model_pkg.load(path, limits, masses)
+    """The model every command runs on: parsed and checked (errors stop, warnings print)."""
+    from .common import warn
+
+    return model_pkg.load(path, limits, masses, warn)
 
 
 def single_pose(robot: Robot, angles: str | None, positions: str | None, pose: str | None) -> np.ndarray | None:

@@ -46,11 +46,12 @@ def load(
     path: str | os.PathLike[str] | None = None,
     limits: str | os.PathLike[str] | None = None,
     masses: str | os.PathLike[str] | None = None,
+    warn=None,
 ) -> Robot:
     """A model from an ``.rbt`` (the built-in one when ``path`` is ``None`` or ``"builtin"``),
     with its limits overridden from a limits file when ``limits`` is given, and its link masses
     from a masses file when ``masses`` is given (:func:`bioloidctl.model.mass.with_masses`)."""
-    robot = builtin() if path is None or str(path) in ("builtin", BUILTIN_NAME) else rbt.read(path)
+    robot = builtin() if path is None or str(path) in ("builtin", BUILTIN_NAME) else rbt.read(path, warn)
     if limits is not None:
         robot = robot.with_limits(load_limits(limits))
     if masses is not None:

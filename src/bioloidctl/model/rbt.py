@@ -28,6 +28,8 @@ from ..fileio import write_atomic
 from .robot import AXES, FrameDef, Mirror, Motor, Name, Part, Robot, tuple_of
 
 MAX_BYTES = 16 * 1024 * 1024
+#: a part or frame offset beyond this is a typo (or an attack), not a robot part
+MAX_OFFSET_MM = 10_000.0
 ROTATION_TOL = 1e-6
 
 _SMART_QUOTES = re.compile(
@@ -72,9 +74,12 @@ def _load_xml(data: bytes, source: str | None) -> etree._Element:
         raise RbtParseError(f"file is {len(data)} bytes, over the {MAX_BYTES}-byte limit", where=where)
     if data.startswith(b"\xef\xbb\xbf"):
         data = data[3:]
-    head = data[:4096].lower()
-    if b"<!doctype" in head or b"<!entity" in data.lower():
-        raise RbtParseError("DOCTYPE/ENTITY declarations are not allowed in .rbt files", where=where)
+    low = data.lower()  # anywhere in the file: a comment in front must not hide a DTD
+    for token, what in ((b"<!doctype", "DOCTYPE"), (b"<!entity", "ENTITY"), (b"xinclude", "XInclude")):
+        if token in low:
+            line = data[: low.index(token)].count(b"\n") + 1
+            msg = f"DOCTYPE/ENTITY/XInclude ({what}) is not allowed in .rbt files"
+            raise RbtParseError(msg, where=f"{where}:{line}")
     try:
         text = data.decode("utf-8")
     except UnicodeDecodeError:
@@ -339,9 +344,19 @@ def loads(data: bytes | str, source: str | None = None) -> Robot:
     return robot
 
 
-def read(path: str | os.PathLike[str]) -> Robot:
-    """Read an ``.rbt`` file; raises :class:`RbtParseError` naming the file and line."""
-    return loads(_read_bytes(path), source=str(path))
+def read(path: str | os.PathLike[str], warn=None) -> Robot:
+    """Read an ``.rbt`` file and check it (:func:`check_model`): the first error raises
+    :class:`RbtParseError` naming the file and line; warnings go to ``warn(message)``."""
+    where = str(path)
+    robot = loads(_read_bytes(path), source=where)
+    for p in check_model(robot):
+        loc = f"{where}:{p.line}" if p.line else where
+        if p.severity == "warning":
+            if warn is not None:
+                warn(f"{loc}: {p.message}")
+            continue
+        raise RbtParseError(f"{p.message} (bioloidctl validate lists every problem)", where=loc)
+    return robot
 
 
 # --- validation --------------------------------------------------------------------------------
@@ -420,6 +435,13 @@ def check_model(robot: Robot) -> list[Problem]:
                     Problem(f"frame {f.name} is defined twice (first at line {frame_names[f.name].line})", f.line)
                 )
             frame_names[f.name] = f
+    for part, _parent, _depth in robot.iter_parts():
+        for what, T, line in [(f"part {part.name}", part.T, part.line)] + [
+            (f"frame {f.name}", f.T, f.line) for f in part.frames
+        ]:
+            t = (T[3], T[7], T[11])
+            if not all(abs(v) <= MAX_OFFSET_MM for v in t):
+                out.append(Problem(f"{what}: offset {t} mm is beyond ±{MAX_OFFSET_MM:g} mm", line))
     for mid, m in seen.items():
         if mid not in part_ids and robot.parts:
             out.append(Problem(f"motor {mid} has no part in <Object3D>", m.line, "warning"))

@@ -10,6 +10,7 @@ The writer reproduces what RoboPlus writes: CRLF, a BOM for v1.01, ``%.3f`` time
 
 from __future__ import annotations
 
+import math
 import os
 import re
 from dataclasses import dataclass, field
@@ -21,6 +22,12 @@ from ..fileio import write_atomic
 N_IDS = 26
 MAX_STEPS = 7
 MAX_PAGES = 255
+#: the reader's ranges (RoboPlus: times and pauses up to 2.04 s, repeat up to 255, speed rate
+#: 0.1…10 in its GUI); beyond them a file is not a motion but a way to hang a player
+MAX_STEP_S = 60.0
+MAX_REPEAT = 255
+MIN_RATE, MAX_RATE = 0.01, 100.0
+MAX_BYTES = 16 * 1024 * 1024
 
 
 class MotionError(BioloidError):
@@ -101,8 +108,10 @@ def loads(data: bytes | str, source: str | None = None) -> Motion:
     """Parse ``.mtn`` content."""
     if isinstance(data, str):
         data = data.encode("utf-8")
-    text, notes = _decode(data)
     where = source or "<mtn>"
+    if len(data) > MAX_BYTES:
+        raise MotionError(f"{len(data)} bytes, over the {MAX_BYTES}-byte limit", where=where)
+    text, notes = _decode(data)
     lines = text.splitlines()
     header: dict[str, str] = {}
     pages: list[Page] = []
@@ -168,6 +177,8 @@ def loads(data: bytes | str, source: str | None = None) -> Motion:
         notes.append(f"{len(pages)} page(s), not {MAX_PAGES} (a partial export)")
     if len(pages) > MAX_PAGES:
         raise MotionError(f"{len(pages)} pages, more than {MAX_PAGES}", where=where)
+    if not pages:
+        raise MotionError("no pages (not a motion file, or an empty one)", where=where)
     return Motion(version, enable, motor_type, tuple(pages), source, tuple(notes))
 
 
@@ -193,8 +204,9 @@ def _step(val: str, where: str) -> Step:
     for p in pos:
         if not 0 <= p <= 1023:
             raise MotionError(f"step position {p} is outside 0…1023", where=where)
-    if pause < 0 or time_s < 0:
-        raise MotionError("step pause and time must not be negative", where=where)
+    for what, v in (("pause", pause), ("time", time_s)):
+        if not (math.isfinite(v) and 0 <= v <= MAX_STEP_S):
+            raise MotionError(f"step {what} {v} s is outside 0…{MAX_STEP_S:g} s", where=where)
     return Step(pos, pause, time_s)
 
 
@@ -211,6 +223,17 @@ def _page(number: int, cur: dict, where: str) -> Page:
             rate = float(toks[3])
         except ValueError:
             raise MotionError("play_param has a value that is not a number", where=pwhere) from None
+        checks = (
+            ("next page", nxt, 0, MAX_PAGES),
+            ("exit page", ex, 0, MAX_PAGES),
+            ("repeat", repeat, 0, MAX_REPEAT),
+            ("inertial force", inertial, 0, 127),
+        )
+        for what, v, lo, hi in checks:
+            if not lo <= v <= hi:
+                raise MotionError(f"play_param {what} {v} is outside {lo}…{hi}", where=pwhere)
+        if not (math.isfinite(rate) and MIN_RATE <= rate <= MAX_RATE):
+            raise MotionError(f"play_param speed rate {rate} is outside {MIN_RATE:g}…{MAX_RATE:g}", where=pwhere)
     return Page(
         number,
         cur["name"],
@@ -227,6 +250,9 @@ def _page(number: int, cur: dict, where: str) -> Page:
 
 def read(path: str | os.PathLike[str]) -> Motion:
     try:
+        size = Path(path).stat().st_size
+        if size > MAX_BYTES:
+            raise MotionError(f"file is {size} bytes, over the {MAX_BYTES}-byte limit", where=str(path))
         data = Path(path).read_bytes()
     except FileNotFoundError:
         raise MotionError("no such file", where=str(path)) from None

@@ -102,6 +102,23 @@ def profile(u: np.ndarray, T: float, a: float) -> np.ndarray:
     )
 
 
+def _profile_v(u: np.ndarray, T: np.ndarray, a: np.ndarray) -> np.ndarray:
+    """:func:`profile` with a move time ``T`` and ramp ``a`` per sample."""
+    out = np.ones_like(u)
+    move = T > 0
+    if not move.any():
+        return out
+    Tm, am = T[move], a[move]
+    um = np.clip(u[move], 0.0, Tm)
+    lin = am <= 0
+    v = 1.0 / np.where(lin, 1.0, Tm - am)
+    aa = np.where(lin, 1.0, am)
+    tail = np.where(um > Tm - am, 1.0 - 0.5 * v * (Tm - um) ** 2 / aa, v * (um - am / 2.0))
+    ramp = np.where(um < am, 0.5 * v * um * um / aa, tail)
+    out[move] = np.where(lin, um / Tm, ramp)
+    return out
+
+
 def sample(segs: list[Segment], rate_hz: float) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """Positions at ``rate_hz``: times ``(K,)``, positions ``(K, 26)`` (AX-12 units, fractional),
     page ``(K,)`` and step ``(K,)`` of each sample."""
@@ -111,18 +128,18 @@ def sample(segs: list[Segment], rate_hz: float) -> tuple[np.ndarray, np.ndarray,
     times = np.arange(0.0, total + 1e-9, 1.0 / rate_hz)
     if times[-1] < total - 1e-9:
         times = np.append(times, total)
-    pos = np.empty((len(times), 26))
-    page = np.empty(len(times), int)
-    step = np.empty(len(times), int)
     starts = np.array([s.t0 for s in segs])
     idx = np.clip(np.searchsorted(starts, times, side="right") - 1, 0, len(segs) - 1)
-    for k, s in enumerate(segs):
-        sel = idx == k
-        if not sel.any():
-            continue
-        f = profile(times[sel] - s.t0, s.move_s, s.ramp_s)
-        pos[sel] = s.start + f[:, None] * (s.end - s.start)
-        page[sel], step[sel] = s.page, s.step
+    # every segment's parameters gathered per sample: O(samples + segments), not their product
+    T = np.array([s.move_s for s in segs])[idx]
+    a = np.array([s.ramp_s for s in segs])[idx]
+    t0 = starts[idx]
+    start = np.array([s.start for s in segs])
+    end = np.array([s.end for s in segs])
+    f = _profile_v(times - t0, T, a)
+    pos = start[idx] + f[:, None] * (end[idx] - start[idx])
+    page = np.array([s.page for s in segs])[idx]
+    step = np.array([s.step for s in segs])[idx]
     return times, pos, page, step
 
 

@@ -1,0 +1,131 @@
+"""Hostile input and faults (#17): the repros of the fuzzing pass, each refused in one line."""
+
+from __future__ import annotations
+
+import json
+import os
+
+import pytest
+
+from conftest import data_file
+from test_cli import GOOD
+
+
+def one_line(r) -> None:
+    assert r.err.strip().count("\n") == 0, r.err
+    assert "Traceback" not in r.err
+
+
+def test_doctype_anywhere_is_refused(cli, tmp_path):
+    f = tmp_path / "x.rbt"
+    dtd = '<!DOCTYPE RobotInfo [<!ATTLIST Motor axis CDATA "-x">]>\n'
+    f.write_text(
+        "<!--" + "x" * 5000 + "-->\n" + dtd + GOOD.split("\n", 1)[1]
+        if GOOD.startswith("<?xml")
+        else "<!--" + "x" * 5000 + "-->\n" + dtd + GOOD
+    )
+    for args in (["info", "--model", str(f)], ["fk", "--model", str(f), "--pose", "zero"]):
+        r = cli(*args)
+        assert r.code == 1 and "DOCTYPE" in r.err and r.out == ""
+        one_line(r)
+
+
+@pytest.mark.parametrize(
+    ("edit", "needle"),
+    [
+        (
+            lambda t: t.replace('<Motor id="2" model="AX-12+" init="600">', '<Motor id="1" model="AX-12+" init="600">'),
+            "twice",
+        ),
+        (lambda t: t.replace('T="1 0 0 50 0 1 0 0 0 0 1 0"', 'T="1 0 0 1.7e308 0 1 0 0 0 0 1 0"'), "beyond"),
+    ],
+)
+def test_every_command_runs_the_model_checks(cli, tmp_path, edit, needle):
+    f = tmp_path / "bad.rbt"
+    f.write_text(edit(GOOD))
+    if f.read_text() == GOOD:
+        pytest.skip("the fixture model has no such element")
+    for args in (
+        ["info", "--model", str(f)],
+        ["fk", "--model", str(f)],
+        ["convert", "--model", str(f), "-o", str(tmp_path / "x.glb")],
+    ):
+        r = cli(*args)
+        assert r.code == 1 and needle in r.err and r.out == "", (args, r.err)
+        one_line(r)
+    assert not (tmp_path / "x.glb").exists()
+
+
+@pytest.mark.parametrize(
+    ("old", "new", "needle"),
+    [
+        (" 0.000 0.296", " nan 0.296", "pause nan"),
+        (" 0.000 0.296", " 0.000 inf", "time inf"),
+        (" 0.000 0.296", " 0.000 1000000000", "outside 0…60"),
+        ("play_param=0 0 1 1.0 32", "play_param=0 0 1000000000 1.0 32", "repeat"),
+        ("play_param=0 0 1 1.0 32", "play_param=0 0 1 1e-300 32", "speed rate"),
+    ],
+)
+def test_motion_numbers_are_in_range(cli, tmp_path, old, new, needle):
+    src = data_file("motions/single-page-bow.mtn").read_text(encoding="utf-8")
+    assert old in src
+    f = tmp_path / "bad.mtn"
+    f.write_text(src.replace(old, new, 1))
+    for args in (["motion", "info", str(f), "--format", "json"], ["motion", "fk", str(f), "--page", "1"]):
+        r = cli(*args)
+        assert r.code == 1 and needle in r.err and r.out == "", (args, r.err)
+        one_line(r)
+
+
+def test_empty_and_huge_motion_files(cli, tmp_path):
+    f = tmp_path / "empty.mtn"
+    f.write_text("")
+    r = cli("motion", "info", str(f))
+    assert r.code == 1 and "no pages" in r.err
+    big = tmp_path / "big.mtn"
+    with big.open("wb") as fh:
+        fh.truncate(17 * 1024 * 1024)
+    r = cli("motion", "info", str(big))
+    assert r.code == 1 and "limit" in r.err
+    one_line(r)
+
+
+def test_motion_sampling_is_linear(cli, tmp_path):
+    """16 000 steps used to take a minute (steps × samples); now a page chain of 2 000 steps
+    sampled at 125 Hz is a second's work."""
+    from bioloidctl.motion import mtn
+
+    m = mtn.load(data_file("motions/bio_prm_humanoidtypea_en.mtn"))
+    step = m.page(31).steps[0]
+    pages = []
+    for k in range(1, 256):
+        pages.append(mtn.Page(k, f"p{k}" if k == 1 else "", next=k + 1 if k < 255 else 0, steps=(step,) * 7))
+    f = tmp_path / "long.mtn"
+    mtn.write(mtn.Motion(pages=tuple(pages)), f)
+    r = cli("motion", "fk", str(f), "--page", "1", "--rate", "125", "--frames", "r_foot", "--format", "csv")
+    assert r.code == 0, r.err
+    assert len(r.out.splitlines()) > 255 * 7
+
+
+def test_outputs_never_replace_devices_or_fifos(cli, tmp_path):
+    fifo = tmp_path / "out.glb"
+    os.mkfifo(fifo)
+    r = cli("convert", "-o", str(fifo))
+    assert r.code == 1 and "not a regular file" in r.err
+    assert fifo.is_fifo()
+    d = tmp_path / "adir.png"
+    d.mkdir()
+    r = cli("convert", "-o", str(d))
+    assert r.code == 1 and d.is_dir()
+    one_line(r)
+
+
+def test_bad_jsonl_lines_exit_1_not_2(cli):
+    r = cli("fk", "--input", "-", input='{"angles_deg": {"1": ' + "9" * 400 + "}}\n")
+    assert r.code == 1 and "stdin:1" in r.err
+    one_line(r)
+    r = cli("fk", "--input", "-", input="[" * 100000 + "\n")
+    assert r.code == 1 and "stdin:1" in r.err
+    one_line(r)
+    r = cli("fk", "--input", "-", input=json.dumps({"angles_deg": {"1": 1e308}}) + "\n")
+    assert r.code == 1 and "not a joint angle" in r.err
