@@ -66,7 +66,8 @@ def test_gltf_is_valid_and_has_the_tree(cli, tmp_path, ext):
     while i in parent:
         i = parent[i]
         chain.append(doc["nodes"][i]["name"].split(" #")[0])
-    assert chain == ["ax-12 (id 11)", "ax-12 (id 9)", "ax-12 (id 7)", "pelvis", "f51"]
+    assert chain[:5] == ["ax-12 (id 11)", "ax-12 (id 9)", "ax-12 (id 7)", "pelvis", "f51"]
+    assert chain[5:] == ["robot (glTF frame: +Y up, +Z forward, metres)"]  # one wrapper: glTF's frame
     assert any(n.startswith("frame r_foot") for n in names) and "skeleton" in names
 
 
@@ -101,8 +102,35 @@ def test_gltf_positions_are_the_fk_in_metres(robot):
         if k not in parent:
             break
         k = parent[k]
+    G = np.eye(4)  # the .rbt world in glTF's frame (+Y up, +Z forward), the floor at y = 0
+    G[:3, :3] = gltf.R_GLTF_WORLD
+    G[1, 3] = -scene.ground_z_mm
+    want = G @ want
     assert np.allclose(M[:3, 3] * 1000, want[:3, 3], atol=1e-4)  # float32 in the file
     assert np.allclose(M[:3, :3], want[:3, :3], atol=1e-6)
+
+
+def test_glb_is_upright_in_a_viewer(cli, tmp_path):
+    """glTF is +Y up, +Z forward: the robot stands on y = 0, tall along Y, its toes toward +Z."""
+    import trimesh
+
+    out = tmp_path / "robot.glb"
+    r = cli("convert", "-o", str(out), "--markers", "none")
+    assert r.code == 0, r.err
+    lo, hi = trimesh.load(out).bounds
+    assert -0.003 < lo[1] < 0.02 and 0.30 < hi[1] < 0.40  # standing on y = 0, ~34 cm tall
+    size = hi - lo
+    assert size[1] > size[0] and size[1] > 2 * size[2]  # taller than wide, and than deep
+    r = cli("convert", "-o", str(out), "--markers", "frames")
+    assert r.code == 0, r.err
+    doc = glb_json(out.read_bytes())
+    assert doc["scenes"][0]["nodes"] == [len(doc["nodes"]) - 1]  # the one wrapper
+    sc = trimesh.load(out, force="scene")
+    for side, x in (("r", -1), ("l", 1)):
+        M = sc.graph.get(f"frame {side}_foot")[0]
+        assert abs(M[1, 3]) < 0.001  # the sole on the ground plane
+        assert np.sign(M[0, 3]) == x  # glTF's +X is the robot's left
+        assert M[:3, 2] @ [0, 0, 1] > 0.99 and M[:3, 1] @ [0, 1, 0] > 0.99  # sole forward = +Z, up = +Y
 
 
 def test_vrml_reads_cleanly_in_view3dscene(tmp_path, robot):
@@ -239,3 +267,30 @@ def test_examples_wrl_are_current():
     from bioloidctl.model.pose import init_pose
 
     assert ex.read_text() == vrml.dumps(compose(r, tree_of(r), init_pose(r)))
+
+
+def test_step_is_tessellated_at_the_tolerance_in_millimetres(capfd):
+    """The tolerance was converted to metres where OpenCASCADE meshes STEP in millimetres: a
+    servo came out with 1.67 M faces. At 0.1 mm it has about 25 k, at its real size."""
+    from bioloidctl.scene.parts import load_file
+
+    m = load_file(data_file("cad/AX-12A.stp"), 0.1, use_cache=False)
+    assert 10_000 < len(m.faces) < 60_000
+    np.testing.assert_allclose(sorted(m.extents), [32.0, 40.05, 50.0], atol=0.2)
+    coarse = load_file(data_file("cad/AX-12A.stp"), 1.0, use_cache=False)
+    assert len(coarse.faces) < len(m.faces)
+    out, err = capfd.readouterr()
+    assert out == "" and "loaded entities" not in err  # OpenCASCADE's prints are kept off both
+
+
+def test_vrml_has_a_viewpoint_and_stands_on_y0(tmp_path, cli):
+    out = tmp_path / "r.wrl"
+    r = cli("convert", "-o", str(out))
+    assert r.code == 0, r.err
+    text = out.read_text()
+    head = text.split("DEF robot Transform", 1)[0]
+    assert "NavigationInfo" in head and head.count("Viewpoint {") == 2 and "units: metres" in head
+    import re
+
+    pos = [float(v) for v in re.search(r'Viewpoint \{ position (\S+) (\S+) (\S+) fieldOfView', head).groups()]
+    assert pos[2] > 0.3 and 0.05 < pos[1] < 0.3  # in front of the robot (+Z), at mid height

@@ -61,6 +61,9 @@ class Scene:
     colors: dict[str, tuple[float, float, float]] = field(default_factory=lambda: dict(DEFAULT_COLORS))
     transparency: dict[str, float] = field(default_factory=dict)
     warnings: list[str] = field(default_factory=list)
+    #: the floor under the robot at the composed pose, z in the .rbt world (mm); viewers' frames
+    #: put it at their ground plane
+    ground_z_mm: float | None = None
 
     def add(self, node: Node) -> int:
         self.nodes.append(node)
@@ -200,7 +203,20 @@ def compose(
                 segs.append([world[fr.part][:3, 3], (world[fr.part] @ fr.offset)[:3, 3]])
         if segs:
             scene.add(Node("skeleton", -1, np.eye(4), None, "skeleton", lines=np.asarray(segs)))
+    scene.ground_z_mm = _ground_z(tree, q)
     return scene
+
+
+def _ground_z(tree: TreeKinematics, q_rad: np.ndarray) -> float | None:
+    """The floor's height at the pose: the lowest sole corner when the model has feet, else None."""
+    from ..kinematics.balance import feet_of
+
+    feet = feet_of(tree)
+    if not feet:
+        return None
+    names = [f"{f}_p{k}" for f in feet for k in range(1, 5)]
+    W = tree.world_poses(names, q_rad)
+    return float(min(W[n][..., 2, 3].min() for n in names))
 
 
 def merged_world_mesh(scene: Scene, groups: set[str] | None = None) -> tuple[Mesh, list[tuple[float, float, float]]]:

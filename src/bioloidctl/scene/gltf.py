@@ -76,7 +76,16 @@ class _Builder:
         return len(self.accessors) - 1
 
 
-def to_gltf(scene: Scene, animations: list[Animation] | None = None) -> tuple[dict, bytes]:
+#: rotation of the .rbt world in glTF's frame: x forward → +Z, y left → +X, z up → +Y
+R_GLTF_WORLD = np.array([[0.0, 1.0, 0.0], [0.0, 0.0, 1.0], [1.0, 0.0, 0.0]])
+
+
+Q_GLTF_WORLD = quat_xyzw(R_GLTF_WORLD).tolist()
+
+
+def to_gltf(scene: Scene, animations: list[Animation] | None = None, y_up: bool = True) -> tuple[dict, bytes]:
+    """The glTF document and its binary buffer. ``y_up``: the robot in glTF's own frame (+Y up,
+    +Z forward, metres, the floor at y = 0) under one wrapper node, as every viewer expects."""
     b = _Builder()
     materials: list[dict] = []
     mat_of: dict[tuple, int] = {}
@@ -152,6 +161,16 @@ def to_gltf(scene: Scene, animations: list[Animation] | None = None) -> tuple[di
     for p, ch in children.items():
         nodes[p]["children"] = ch
     roots = [i for i, n in enumerate(scene.nodes) if n.parent < 0]
+    if y_up:  # one wrapper node: the .rbt world (x forward, y left, z up, mm) in glTF's frame
+        wrap = {"name": "robot (glTF frame: +Y up, +Z forward, metres)", "children": roots, "rotation": Q_GLTF_WORLD}
+        g = scene.ground_z_mm
+        if g is None:
+            zs = [w[2, 3] for w in scene.world()]
+            g = min(zs) if zs else 0.0
+        if g:
+            wrap["translation"] = [0.0, -g * MM, 0.0]  # the feet on the ground plane y = 0
+        nodes.append(wrap)
+        roots = [len(nodes) - 1]
     doc: dict = {
         "asset": {"version": "2.0", "generator": "bioloidctl"},
         "scene": 0,
@@ -190,8 +209,8 @@ def to_gltf(scene: Scene, animations: list[Animation] | None = None) -> tuple[di
     return doc, bytes(b.bin)
 
 
-def glb_bytes(scene: Scene, animations: list[Animation] | None = None) -> bytes:
-    doc, binary = to_gltf(scene, animations)
+def glb_bytes(scene: Scene, animations: list[Animation] | None = None, y_up: bool = True) -> bytes:
+    doc, binary = to_gltf(scene, animations, y_up)
     js = json.dumps(doc, separators=(",", ":")).encode()
     js += b" " * (-len(js) % 4)
     chunks = struct.pack("<II", len(js), 0x4E4F534A) + js
@@ -200,12 +219,14 @@ def glb_bytes(scene: Scene, animations: list[Animation] | None = None) -> bytes:
     return struct.pack("<III", 0x46546C67, 2, 12 + len(chunks)) + chunks
 
 
-def write(scene: Scene, path: str | os.PathLike[str], animations: list[Animation] | None = None) -> None:
+def write(
+    scene: Scene, path: str | os.PathLike[str], animations: list[Animation] | None = None, y_up: bool = True
+) -> None:
     """``.glb`` (binary) or ``.gltf`` (JSON with the buffer embedded as a data URI)."""
     if str(path).lower().endswith(".gltf"):
-        doc, binary = to_gltf(scene, animations)
+        doc, binary = to_gltf(scene, animations, y_up)
         if binary:
             doc["buffers"][0]["uri"] = "data:application/octet-stream;base64," + base64.b64encode(binary).decode()
         write_atomic(path, json.dumps(doc, indent=1).encode())
     else:
-        write_atomic(path, glb_bytes(scene, animations))
+        write_atomic(path, glb_bytes(scene, animations, y_up))

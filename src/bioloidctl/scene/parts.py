@@ -54,7 +54,7 @@ class Mesh:
 
 @contextlib.contextmanager
 def quiet_stdout():
-    """Redirect the process's file descriptor 1 (C-level prints) to stderr while inside."""
+    """Silence the process's file descriptor 1 (C-level prints: OpenCASCADE's) while inside."""
     import sys
 
     try:
@@ -65,7 +65,9 @@ def quiet_stdout():
         return
     saved = os.dup(fd)
     try:
-        os.dup2(sys.stderr.fileno() if hasattr(sys.stderr, "fileno") else os.open(os.devnull, os.O_WRONLY), fd)
+        null = os.open(os.devnull, os.O_WRONLY)  # OpenCASCADE's chatter is neither data nor a message
+        os.dup2(null, fd)
+        os.close(null)
         yield
     finally:
         _flush_c_stdio()  # what the C library buffered goes to the redirected descriptor too
@@ -183,7 +185,9 @@ def _load_cad(data: bytes, ext: str, tol_mm: float, source: str) -> Mesh:
 
     iges = ext in (".igs", ".iges")
     unit = iges_unit_mm(data) if iges else 1000.0  # cascadio returns STEP in metres, IGES in file units
-    tol_file = tol_mm / unit
+    # the tolerance is in the units OpenCASCADE meshes in: the IGES file's own, millimetres for
+    # STEP (OpenCASCADE reads STEP in mm; only the GLB it writes is in metres)
+    tol_file = tol_mm / unit if iges else tol_mm
     with quiet_stdout():
         try:
             glb = cascadio.load(data, file_type="iges" if iges else "step", tol_linear=tol_file)

@@ -45,12 +45,60 @@ def _f(x: float) -> str:
     return f"{x:.6g}"
 
 
+#: the .rbt world (x forward, y left, z up) in VRML's frame (+Y up, the viewer looking along −Z
+#: at a robot that faces +Z): the same rotation as glTF's
+R_VRML_WORLD = np.array([[0.0, 1.0, 0.0], [0.0, 0.0, 1.0], [1.0, 0.0, 0.0]])
+
+
+def _frame_view(scene: Scene) -> tuple[list[str], str, str]:
+    """The header lines (WorldInfo, NavigationInfo, a Viewpoint that frames the robot) and the
+    wrapper Transform's translation and rotation."""
+    ground = scene.ground_z_mm
+    W = scene.world()
+    pts = []
+    for n, T in zip(scene.nodes, W):
+        if n.mesh is not None and len(n.mesh.vertices):
+            v = n.mesh.vertices[:: max(1, len(n.mesh.vertices) // 50)]
+            pts.append(v @ T[:3, :3].T + T[:3, 3])
+        else:
+            pts.append(T[None, :3, 3])
+    P = np.vstack(pts) if pts else np.zeros((1, 3))
+    if ground is None:
+        ground = float(P[:, 2].min())
+    Q = (P - [0.0, 0.0, ground]) @ R_VRML_WORLD.T * MM  # in the VRML frame, metres
+    lo, hi = Q.min(axis=0), Q.max(axis=0)
+    c = (lo + hi) / 2
+    size = float(max(hi[1] - lo[1], hi[0] - lo[0], 0.05))
+    fov = 0.785398
+    dist = 1.3 * size / (2 * np.tan(fov / 2)) + (hi[2] - lo[2]) / 2
+    ax, ang = axis_angle(R_VRML_WORLD)
+    head = [
+        "#VRML V2.0 utf8",
+        "# bioloidctl: posed robot, metres, +Y up, the robot facing +Z, its soles on y = 0",
+        'WorldInfo { title "bioloidctl robot" info [ "units: metres (the model is in millimetres)" ] }',
+        'NavigationInfo { type [ "EXAMINE" "ANY" ] headlight TRUE }',
+        f'Viewpoint {{ position {_f(c[0])} {_f(c[1])} {_f(c[2] + dist)} fieldOfView {_f(fov)} description "front" }}',
+        f"Viewpoint {{ position {_f(c[0] + dist)} {_f(c[1])} {_f(c[2])} orientation 0 1 0 1.570796 "
+        f'fieldOfView {_f(fov)} description "left side" }}',
+        "",
+    ]
+    return head, f"0 {_f(-ground * MM)} 0", f"{_f(ax[0])} {_f(ax[1])} {_f(ax[2])} {_f(ang)}"
+
+
 def dumps(scene: Scene) -> str:
-    out = ["#VRML V2.0 utf8", "# bioloidctl: posed robot, metres", 'WorldInfo { title "bioloidctl robot" }', ""]
+    out, shift, rot = _frame_view(scene)
+    out += [
+        "DEF robot Transform {",
+        f"  translation {shift}",
+        "  children [",
+        "DEF rbt_world Transform {",
+        f"  rotation {rot}",
+        "  children [",
+    ]
     kids: dict[int, list[int]] = {}
     for i, n in enumerate(scene.nodes):
         kids.setdefault(n.parent, []).append(i)
-    used: set[str] = set()
+    used: set[str] = {"robot", "rbt_world"}
     geo_def: dict[int, str] = {}
 
     def node(i: int, ind: str) -> None:
@@ -98,6 +146,7 @@ def dumps(scene: Scene) -> str:
 
     for r in kids.get(-1, []):
         node(r, "")
+    out += ["  ]", "}", "  ]", "}"]
     return "\n".join(out) + "\n"
 
 
