@@ -1,7 +1,10 @@
-# The two commands of the README. Each creates its own virtualenv (.venv) first.
+# The two commands of the README. Each creates its own virtualenv first: make demo a light one
+# with what the demo runs (.venv-demo), make test one with every extra and cross-check (.venv).
 PYTHON ?= python3
 VENV   ?= .venv
 BIN     = $(VENV)/bin
+DEMO_VENV ?= .venv-demo
+DBIN    = $(DEMO_VENV)/bin
 
 .PHONY: demo test lint bench clean
 
@@ -11,16 +14,22 @@ $(BIN)/bioloidctl: pyproject.toml
 	$(BIN)/pip install -q -e '.[test]'
 	@touch $@
 
+$(DBIN)/bioloidctl: pyproject.toml
+	$(PYTHON) -m venv $(DEMO_VENV)
+	$(DBIN)/pip install -q --upgrade pip
+	$(DBIN)/pip install -q -e .
+	@touch $@
+
 ## demo: set up, then show the pose of every named frame of the built-in robot at its init pose,
 ## its centre of mass and balance, and write the posed robot as GLB and PNG into demo/
-demo: $(BIN)/bioloidctl
-	$(BIN)/bioloidctl info
-	$(BIN)/bioloidctl fk --pose init
-	$(BIN)/bioloidctl fk --pose init --frames r_foot,l_foot --format json
-	$(BIN)/bioloidctl com --pose init
+demo: $(DBIN)/bioloidctl
+	$(DBIN)/bioloidctl info
+	$(DBIN)/bioloidctl fk --pose init
+	$(DBIN)/bioloidctl fk --pose init --frames r_foot,l_foot --format json
+	$(DBIN)/bioloidctl com --pose init
 	mkdir -p demo
-	$(BIN)/bioloidctl convert -o demo/robot.glb
-	$(BIN)/bioloidctl convert -o demo/robot.png
+	$(DBIN)/bioloidctl convert -o demo/robot.glb
+	$(DBIN)/bioloidctl convert -o demo/robot.png
 	@echo "wrote demo/robot.glb (open it in any glTF viewer) and demo/robot.png"
 
 ## test: set up, lint, run the test suite
@@ -35,4 +44,4 @@ bench: $(BIN)/bioloidctl
 	$(BIN)/python benchmarks/walk.py
 
 clean:
-	rm -rf $(VENV) build dist .pytest_cache .ruff_cache
+	rm -rf $(VENV) $(DEMO_VENV) build dist .pytest_cache .ruff_cache

@@ -239,8 +239,10 @@ def test_python_dash_m_and_entry_point_agree(cli):
 
 
 def test_unwritable_output_is_one_line(cli, tmp_path):
-    r = cli("convert", "-o", str(tmp_path / "no" / "such" / "dir" / "x.glb"))
-    assert r.code == 1 and r.out == "" and "No such file or directory" in r.err
+    blocker = tmp_path / "file"
+    blocker.write_text("x")  # a path through a regular file cannot become a folder
+    r = cli("convert", "-o", str(blocker / "dir" / "x.glb"))
+    assert r.code == 1 and r.out == "" and ("Not a directory" in r.err or "File exists" in r.err)
     assert len(r.err.strip().splitlines()) == 1 and "Traceback" not in r.err
 
 

@@ -129,3 +129,16 @@ def test_bad_jsonl_lines_exit_1_not_2(cli):
     one_line(r)
     r = cli("fk", "--input", "-", input=json.dumps({"angles_deg": {"1": 1e308}}) + "\n")
     assert r.code == 1 and "not a joint angle" in r.err
+
+
+def test_newcomer_defects(cli, tmp_path):
+    """#18's list: each as the newcomer met it."""
+    r = cli("motion", "fk", str(data_file("motions/bio_prm_humanoidtypea_en.mtn")), "--page", "300")
+    assert r.code == 1 and "no page 300" in r.err
+    r = cli("rpy", "--angles", "0 0 0")
+    assert r.code == 0 and "-0.000000" not in r.out
+    r = cli("fk", "--frames", "r_fot")
+    assert r.code == 2 and "did you mean 'r_foot'?" in r.err and "known frames: torso" in r.err
+    out = tmp_path / "nodir" / "x.glb"
+    r = cli("convert", "-o", str(out))
+    assert r.code == 0 and out.exists()

@@ -34,7 +34,9 @@ class RbtParseError(ModelError):
 
 
 class FrameError(BioloidError):
-    """An unknown frame name, or frames that are not connected."""
+    """An unknown frame name, or frames that are not connected (a usage error: exit 2)."""
+
+    exit_code = 2
 
 
 class JointLimitError(BioloidError):

@@ -54,6 +54,8 @@ def convert_command(
             f"unknown markers {', '.join(sorted(bad))}; use frames,joints,skeleton or none", where="--markers"
         )
     robot = opt.load_model(model, limits)
+    if not out.parent.exists():
+        out.parent.mkdir(parents=True, exist_ok=True)  # as workspace -o does
     q = opt.single_pose(robot, angles, positions, pose)
     if q is None:
         q = posemod.named_pose(robot, "init")

@@ -167,6 +167,7 @@ def fk_cmd(
         raise UsageError(f"--rate {rate} must be in (0, 10000]")
     robot = opt.load_model(model, limits)
     m = mtn.load(path)
+    m.page(page)  # "no page N" before anything else
     pages, loops = playback.sequence(m, page, follow)
     if not any(p.steps for p in pages):
         raise UsageError(f"page {page} has no steps", where=str(path))
@@ -282,6 +283,7 @@ def play_cmd(
 
     robot = opt.load_model(model, limits)
     m = mtn.load(path)
+    m.page(page)  # "no page N" before anything else
     pages, loops = playback.sequence(m, page, follow)
     segs = playback.schedule(pages)
     if not segs:

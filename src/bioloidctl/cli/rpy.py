@@ -111,8 +111,10 @@ def rpy_command(
             p = it["pry_deg"]
             M = np.asarray(it["matrix"])
             con.print(
-                f"pitch {p[0]:.6f}°  roll {p[1]:.6f}°  yaw {p[2]:.6f}°"
+                f"pitch {p[0] + 0.0:.6f}°  roll {p[1] + 0.0:.6f}°  yaw {p[2] + 0.0:.6f}°".replace(
+                    "-0.000000", "0.000000"
+                )
                 + ("  (gimbal lock)" if it.get("gimbal_lock") else "")
             )
             for row in M:
-                con.print("  " + "  ".join(f"{v:10.6f}" for v in row))
+                con.print("  " + "  ".join(f"{v:10.6f}".replace("-0.000000", " 0.000000") for v in row))

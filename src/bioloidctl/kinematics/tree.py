@@ -105,8 +105,12 @@ class TreeKinematics:
         try:
             return self.frames[name]
         except KeyError:
-            known = ", ".join(self.named[:40])
-            raise FrameError(f"unknown frame {name!r}; known frames: {known}, j<id>, part:<k>, world") from None
+            import difflib
+
+            known = ", ".join(n for n in self.named[:40] if n)
+            close = difflib.get_close_matches(name, [n for n in self.named if n] + ["world"], n=1, cutoff=0.6)
+            hint = f"did you mean {close[0]!r}? " if close else ""
+            raise FrameError(f"unknown frame {name!r}; {hint}known frames: {known}, j<id>, part:<k>, world") from None
 
     def default_ref(self, name: str) -> str:
         return self.frame(name).default_ref

@@ -62,6 +62,7 @@ def motion_job(
 ) -> Job:
     """Play ``page`` of ``m`` and its linked pages (a loop ``loops`` times, then the exit page)
     with the controller's step interpolation, then hold the last pose ``hold_s``."""
+    m.page(page)  # "no page N" before anything else
     pages = playback.sequence_loops(m, page, loops, take_exit)
     if not any(p.steps for p in pages):
         raise SimulationError(f"page {page} has no steps", where=source)
