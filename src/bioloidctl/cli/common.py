@@ -199,10 +199,11 @@ def emit_jsonl(objs: Iterable[Any]) -> None:
         out.write(json.dumps(clean(o), ensure_ascii=False) + "\n")
 
 
-def emit_csv(header: list[str], rows: Iterable[list[Any]]) -> None:
+def emit_csv(header: list[str], rows: Iterable[list[Any]], with_header: bool = True) -> None:
     buf = io.StringIO()
     w = csv.writer(buf, lineterminator="\n")
-    w.writerow(header)
+    if with_header:
+        w.writerow(header)
     for r in rows:
         w.writerow([_csv_cell(v) for v in r])
     sys.stdout.write(buf.getvalue())

@@ -18,6 +18,7 @@ from ..model import pose as posemod
 from . import options as opt
 from .common import (
     Format,
+    default_format,
     emit_csv,
     emit_json,
     emit_jsonl,
@@ -138,7 +139,9 @@ def ik_command(
     solver: str = typer.Option("auto", "--solver", help="auto (closed form where it exists), closed, numeric."),
     model: Optional[Path] = opt.ModelOpt,
     limits: Optional[Path] = opt.LimitsOpt,
-    fmt: Format = typer.Option(Format.table, "--format", help="Output format."),
+    fmt: Optional[Format] = typer.Option(
+        None, "--format", help="Output format (default: table on a terminal, jsonl in a pipe or file)."
+    ),
 ) -> None:
     """Inverse kinematics: joint angles (and AX-12 positions) that put a frame at a target.
 
@@ -156,6 +159,7 @@ def ik_command(
 
       bioloidctl ik --chain legs --support r_foot --target "38.5 200 0" --swing "77 0 30"
     """
+    fmt = fmt if fmt is not None else default_format()
     robot = opt.load_model(model, limits)
     tree = tree_of(robot)
     q_seed = _seed(robot, seed)
@@ -171,9 +175,6 @@ def ik_command(
         return
     plan = IKPlan(robot, tree, chain, frame, relative_to, solver, same_geometry)
     leg = plan.limb is not None and not plan.arm
-    targets: list[tuple[np.ndarray, bool, str]] = []
-    labels: list[str] = []
-    bad: dict[int, str] = {}
     if input is None:
         if matrix is not None:
             T, has_rot = _pose(
@@ -190,32 +191,30 @@ def ik_command(
                 None,
                 "--target",
             )
-        targets.append((T, has_rot, plan.relative_to))
-        labels.append("target")
-    else:
-        base = "stdin" if input == "-" else input
-        for lineno, line in read_lines(input):
-            where = f"{base}:{lineno}"
-            labels.append(where)
-            try:
-                T, has_rot, ref = _record_target(parse_json_line(line, where), plan.frame, where)
-                targets.append((T, has_rot, ref or plan.relative_to))
-            except BioloidError as exc:
-                bad[len(labels) - 1] = str(exc)
-                targets.append((np.eye(4), True, plan.relative_to))
+        records, errors = _solve(plan, [(T, has_rot, plan.relative_to)], ["target"], {}, q_seed, leg, all_solutions)
+        _render(records, ["target"], plan.ids, fmt, False, all_solutions, errors)
+        return
+    _stream(plan, input, q_seed, leg, all_solutions, fmt)
+
+
+def _solve(plan, targets, labels, bad, q_seed, leg, all_solutions) -> tuple[list[dict[str, Any]], list[str]]:
+    """Records (and error messages) of a batch of targets ``(T, has_rot, reference)``; ``bad``
+    holds the lines that did not parse ``{index: message}``."""
     n = len(targets)
     Tb = np.empty((n, 4, 4))
     has = np.empty(n, bool)
-    for i, (T, h, ref) in enumerate(targets):
-        if i in bad:
-            Tb[i], has[i] = np.eye(4), True
-            continue
-        try:
-            Tb[i] = plan.to_base(T[None], ref, q_seed)[0]
-        except BioloidError as exc:
-            bad[i] = f"{labels[i]}: {exc}"
-            Tb[i] = np.eye(4)
+    by_ref: dict[str, list[int]] = {}
+    for i, (_T, h, ref) in enumerate(targets):
         has[i] = h or leg
+        Tb[i] = np.eye(4)
+        if i not in bad:
+            by_ref.setdefault(ref, []).append(i)
+    for ref, idx in by_ref.items():  # one transform per reference frame, not per line
+        try:
+            Tb[idx] = plan.to_base(np.stack([targets[i][0] for i in idx]), ref, q_seed)
+        except BioloidError as exc:
+            for i in idx:
+                bad[i] = f"{labels[i]}: {exc}"
     outcomes = plan.solve(Tb, has, q_seed) if n else []
     records: list[dict[str, Any]] = []
     errors: list[str] = []
@@ -231,10 +230,69 @@ def ik_command(
                 errors.append(f"{labels[i]}: {o.error}")
         rec["solver"] = plan.solver
         records.append(rec)
-    _render(records, labels, plan.ids, fmt, input is not None, all_solutions, errors)
+    return records, errors
 
 
-def _render(records, labels, ids, fmt, batch, all_solutions, errors) -> None:
+def _stream(plan, source: str, q_seed, leg: bool, all_solutions: bool, fmt: Format) -> None:
+    """A JSON Lines batch of targets, 8192 lines at a time (:mod:`.stream`): flat memory, input
+    order; a bad line is an ``{"error": …}`` record in its place, exit 1 at the end."""
+    import json
+
+    from . import stream as S
+    from .common import clean
+
+    def parse_one(obj, where):
+        T, has_rot, ref = _record_target(obj, plan.frame, where)
+        return (T, has_rot, ref or plan.relative_to)
+
+    all_errors: list[str] = []
+    seen = 0
+    table: list[dict[str, Any]] = []
+    table_labels: list[str] = []
+    first = True
+    if fmt is Format.json:
+        S.write([b"["])
+    for ch in S.chunks(source, parse_one, keep_going=True):
+        targets, labels, bad = [], [], {}
+        for k, row in enumerate(ch.rows):
+            where = f"{'stdin' if source == '-' else source}:{ch.linenos[k]}"
+            labels.append(where)
+            if row < 0:
+                bad[k] = ch.errors[k]
+                targets.append((np.eye(4), True, plan.relative_to))
+            else:
+                targets.append(ch.values[row])
+        records, errors = _solve(plan, targets, labels, bad, q_seed, leg, all_solutions)
+        all_errors += errors
+        seen_now = seen
+        seen += len(records)
+        if fmt is Format.jsonl:
+            S.write([json.dumps(clean(r), ensure_ascii=False).encode() + b"\n" for r in records])
+        elif fmt is Format.json:
+            parts = []
+            for r in records:
+                parts.append((b"" if first else b",") + json.dumps(clean(r), ensure_ascii=False).encode())
+                first = False
+            S.write(parts)
+        elif fmt is Format.csv:
+            _render(records, labels, plan.ids, fmt, True, all_solutions, [], header=first, offset=seen_now)
+            first = False
+        else:
+            table += records
+            table_labels += labels
+    if fmt is Format.json:
+        S.write([b"]\n"])
+    if fmt is Format.table:
+        _render(table, table_labels, plan.ids, fmt, True, all_solutions, [])
+    if all_errors:
+        for e in all_errors[:5]:
+            err_console.print(f"error: {e}", markup=False)
+        if len(all_errors) > 5:
+            err_console.print(f"… {len(all_errors) - 5} more failed lines", markup=False)
+        raise typer.Exit(1)
+
+
+def _render(records, labels, ids, fmt, batch, all_solutions, errors, header: bool = True, offset: int = 0) -> None:
     if not batch and errors:
         raise _TargetError(errors[0].removeprefix("target: "))
     if fmt is Format.json:
@@ -242,18 +300,18 @@ def _render(records, labels, ids, fmt, batch, all_solutions, errors) -> None:
     elif fmt is Format.jsonl:
         emit_jsonl(records)
     elif fmt is Format.csv:
-        header = ["target", "solution"] + [f"q{m}_deg" for m in ids] + [f"pos{m}" for m in ids]
-        header += ["residual_mm", "residual_deg", "error"]
+        head = ["target", "solution"] + [f"q{m}_deg" for m in ids] + [f"pos{m}" for m in ids]
+        head += ["residual_mm", "residual_deg", "error"]
         rows = []
         for i, r in enumerate(records):
             if "error" in r:
-                rows.append([i, "", *[""] * (2 * len(ids)), "", "", r["error"]])
+                rows.append([offset + i, "", *[""] * (2 * len(ids)), "", "", r["error"]])
                 continue
             sols = r.get("solutions", [r]) if all_solutions else [r]
             for k, s in enumerate(sols):
                 rows.append(
                     [
-                        i,
+                        offset + i,
                         k,
                         *[s["angles_deg"][str(m)] for m in ids],
                         *[s["positions"][str(m)] for m in ids],
@@ -262,7 +320,7 @@ def _render(records, labels, ids, fmt, batch, all_solutions, errors) -> None:
                         "",
                     ]
                 )
-        emit_csv(header, rows)
+        emit_csv(head, rows, with_header=header)
     else:
         t = Table(show_edge=False, header_style="bold")
         for c in ["target", "#"] + [f"id {m}°" for m in ids] + ["resid. mm"]:
