@@ -13,6 +13,7 @@ All angles are radians here, in the limb's id order (:data:`LIMB_IDS`).
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -97,7 +98,11 @@ def leg_ik(T: ArrayLike, side: str = "r", frame: str = "foot", ref_q: ArrayLike 
     q = np.empty((n, 4, 6))
     exists = np.empty((n, 4), bool)
     reach = np.empty(n)
-    for a in range(0, n, IK_CHUNK):
+    if n == 1:  # one target: Python floats, no array set-up
+        A1, e1, r1 = _leg_scalar(T[0], frame, ref[0])
+        q[0], exists[0], reach[0] = A1.T, e1, r1
+        q[0][~e1] = np.nan
+    for a in range(0, n if n > 1 else 0, IK_CHUNK):
         b = min(a + IK_CHUNK, n)
         q[a:b], exists[a:b], reach[a:b] = _leg_chunk(T[a:b], frame, ref[a:b])
     if side == "l":
@@ -106,6 +111,60 @@ def leg_ik(T: ArrayLike, side: str = "r", frame: str = "foot", ref_q: ArrayLike 
     if single:
         return LimbSolutions(out.q[0], out.exists[0], out.reach_excess_mm[0])
     return out
+
+
+def _wrap1(a: float) -> float:
+    """One angle into (−π, π], as :func:`wrap`."""
+    k = math.ceil(a / _TWO_PI - 0.5)
+    return a - _TWO_PI * k
+
+
+def _leg_scalar(T: Array, frame: str, ref: Array) -> tuple[Array, Array, float]:
+    """:func:`leg_chunk_angles` of one right-leg target with Python floats (the latency path):
+    angles ``(6, 4)``, ``exists`` ``(4,)``, reach excess (mm)."""
+    M = T.tolist()
+    if frame == "foot":
+        R = [row[:3] for row in M[:3]]
+        A = [M[i][3] + _L["L9"] * R[i][1] for i in range(3)]
+    else:  # the ankle frame: R_f = R · R_11_12 (columns: −col1, −col0, −col2)
+        R = [[-M[i][1], -M[i][0], -M[i][2]] for i in range(3)]
+        A = [M[i][3] for i in range(3)]
+    d = [_H[0] - A[0], _H[1] - A[1], _H[2] - A[2]]
+    rx = R[0][0] * d[0] + R[1][0] * d[1] + R[2][0] * d[2]
+    ry = R[0][1] * d[0] + R[1][1] * d[1] + R[2][1] * d[2]
+    rz = R[0][2] * d[0] + R[1][2] * d[1] + R[2][2] * d[2]
+    rn2 = rx * rx + ry * ry + rz * rz
+    reach = math.sqrt(rn2) - 2.0 * _LEG_L
+    ck = min(1.0, max(-1.0, rn2 / (2.0 * _LEG_L**2) - 1.0))
+    ak = math.acos(ck)
+    t17a = float(ref[5]) if rx * rx + ry * ry < AXIS_EPS * AXIS_EPS else math.atan2(-rx, ry)
+    s17a, c17a = math.sin(t17a), math.cos(t17a)
+    out = np.empty((6, 4))
+    exists = np.empty(4, bool)
+    L7, L8 = _L["L7"], _L["L8"]
+    for b, (knee, flip) in enumerate(((-1.0, 1.0), (-1.0, -1.0), (1.0, 1.0), (1.0, -1.0))):
+        t13 = -2.0 * _BETA + knee * ak
+        t17 = t17a + (math.pi if flip < 0 else 0.0)
+        s17, c17 = flip * s17a, flip * c17a
+        u = c17 * ry - s17 * rx
+        s13, c13 = math.sin(t13), math.cos(t13)
+        X0 = L7 * (1.0 + c13) - L8 * s13
+        Y0 = L8 * (1.0 - c13) - L7 * s13
+        phi = math.atan2(rz, u) - math.atan2(Y0, X0)
+        t15 = phi - t13
+        sp, cp = math.sin(phi), math.cos(phi)
+        W00 = R[0][0] * c17 + R[0][1] * s17
+        W20 = R[2][0] * c17 + R[2][1] * s17
+        W10 = R[1][0] * c17 + R[1][1] * s17
+        a1 = R[1][1] * c17 - R[1][0] * s17
+        W11 = a1 * cp + R[1][2] * sp
+        W12 = R[1][2] * cp - a1 * sp
+        t9 = math.atan2(W10, math.sqrt(W11 * W11 + W12 * W12))
+        t11 = math.atan2(-W12, W11)
+        t7 = -math.atan2(-W20, W00) - math.pi / 4.0
+        out[:, b] = [_wrap1(t7), _wrap1(t9), _wrap1(t11), _wrap1(t13), _wrap1(t15), _wrap1(t17)]
+        exists[b] = reach <= REACH_TOL_MM and (knee < 0 or ak >= 1e-7)
+    return out, exists, reach
 
 
 def _leg_chunk(T: Array, frame: str, ref: Array) -> tuple[Array, Array, Array]:

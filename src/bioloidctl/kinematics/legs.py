@@ -64,6 +64,8 @@ def leg_pose(q_rad: ArrayLike, side: str = "r", frame: str = "foot", out: Array 
         raise ValueError(f"side must be 'r' or 'l', got {side!r}")
     if frame not in ("foot", "ankle"):
         raise ValueError(f"frame must be 'foot' or 'ankle', got {frame!r}")
+    if out is None and type(q_rad) in (list, tuple, np.ndarray) and len(q_rad) == 6 and np.ndim(q_rad) == 1:
+        return _scalar(q_rad, side == "l", frame == "ankle")  # one pose: the latency path, no batch set-up
     q = np.asarray(q_rad, dtype=np.float64)
     if q.shape[-1] != 6:
         raise ValueError(f"a leg has 6 joints, got {q.shape[-1]} values")
@@ -177,7 +179,7 @@ def _kernel(q: Array, out: Array, ws: _Workspace, mirror: bool, ankle: bool) -> 
 def _scalar(q: Array, mirror: bool, ankle: bool) -> Array:
     """One pose with Python floats: the same closed form as :func:`_kernel` (latency path)."""
     sg = -1.0 if mirror else 1.0
-    t7, t9, t11, t13, t15, t17 = (sg * float(v) for v in q)
+    t7, t9, t11, t13, t15, t17 = (sg * v for v in (q.tolist() if isinstance(q, np.ndarray) else map(float, q)))
     t7 += math.pi / 4.0
     s7, c7 = math.sin(t7), math.cos(t7)
     s9, c9 = math.sin(t9), math.cos(t9)
@@ -198,6 +200,18 @@ def _scalar(q: Array, mirror: bool, ankle: bool) -> Array:
     b1 = s11 * X0 + c11 * Y0
     u = s9 * a1
     p = [c7 * u + s7 * b1 - _L5, -(c9 * a1 + _L6), s7 * u - c7 * b1]
+    if not ankle:  # the sole: one array built once (the mirror flips row 0's tail and column 0's)
+        px, py, pz = p[0] - _L9 * r0[1], p[1] - _L9 * r1[1], p[2] - _L9 * r2[1]
+        if not mirror:
+            return np.array([[*r0, px], [*r1, py], [*r2, pz], [0.0, 0.0, 0.0, 1.0]])
+        return np.array(
+            [
+                [r0[0], -r0[1], -r0[2], -px],
+                [-r1[0], r1[1], r1[2], py],
+                [-r2[0], r2[1], r2[2], pz],
+                [0.0, 0.0, 0.0, 1.0],
+            ]
+        )
     T = np.array([[*r0, 0.0], [*r1, 0.0], [*r2, 0.0], [0.0, 0.0, 0.0, 1.0]])
     if ankle:
         T[:3, :3] = -T[:3, [1, 0, 2]]
