@@ -271,3 +271,22 @@ def test_vectorised_leg_solve_matches_the_plan(robot, rng, side):
         bad = bad * cf._SIGN_MM
     b, f, _ = leg_solve(bad, side, "foot", robot.limits_deg()[c], init_pose(robot)[c])
     assert not f[0] and np.isnan(b[0]).all()
+
+
+def test_single_target_path_equals_the_batch_kernel():
+    """One target takes a Python-float path (latency); it must give the batch kernel's answer."""
+    from bioloidctl.kinematics.ik import leg_ik
+    from bioloidctl.kinematics.legs import leg_pose
+
+    rng = np.random.default_rng(11)
+    for _ in range(300):
+        q = rng.uniform(-1.5, 1.5, 6)
+        for side in ("r", "l"):
+            for frame in ("foot", "ankle"):
+                T = leg_pose(q, side, frame)
+                one = leg_ik(T, side, frame)
+                two = leg_ik(np.stack([T, T]), side, frame)
+                assert (one.exists == two.exists[0]).all()
+                np.testing.assert_allclose(np.nan_to_num(one.q, nan=9.0), np.nan_to_num(two.q[0], nan=9.0), atol=1e-9)
+                batch = leg_pose(np.stack([q, q]), side, frame)[0]
+                np.testing.assert_allclose(leg_pose(q, side, frame), batch, atol=1e-9)
