@@ -213,8 +213,19 @@ def test_rpy(cli):
     a, b = [json.loads(x) for x in r.out.splitlines()]
     assert np.allclose(a["matrix"], [[0, -1, 0], [1, 0, 0], [0, 0, 1]], atol=1e-12)
     assert b["pry_deg"] == [0, 0, 0] and b["gimbal_lock"] is False
-    r = cli("rpy", "--matrix", "0 -1 0 1 0 0 0 0 1")
+    r = cli("rpy", "--matrix", "0 -1 0 1 0 0 0 0 1", "--format", "table")
     assert r.code == 0 and "gimbal lock" in r.out
+    r = cli("rpy", "--matrix", "0 -1 0 1 0 0 0 0 1")  # in a pipe: data
+    assert json.loads(r.out)["gimbal_lock"] is True
+
+
+def test_fk_pipes_into_rpy_by_frame(cli):
+    fk = cli("fk", "--pose", "init", "--frames", "r_foot,l_foot", "--format", "jsonl").out
+    r = cli("rpy", "--input", "-", "--frame", "l_foot", "--format", "jsonl", input=fk)
+    assert r.code == 0, r.err
+    assert json.loads(r.out)["pry_deg"][2] == pytest.approx(-0.117186, abs=1e-5)
+    r = cli("rpy", "--input", "-", input=fk)
+    assert r.code == 2 and "pick one with --frame" in r.err
 
 
 def test_fk_to_rpy_pipeline(cli):

@@ -243,8 +243,10 @@ def test_com_init_and_leaning(cli):
     r = cli("com", "--pose", "init", "--ground-z", "-60", "--format", "json")
     d = json.loads(r.out)
     assert d["support"]["feet"] == [] and d["margin_mm"] is None and d["stable"] is False
-    r = cli("com", "--pose", "init")
+    r = cli("com", "--pose", "init", "--format", "table")
     assert r.code == 0 and "1914.4" in r.out and "r+l" in r.out and "yes" in r.out
+    r = cli("com", "--pose", "init")  # in a pipe: JSON Lines
+    assert json.loads(r.out)["stable"] is True
 
 
 def test_com_relative_to_and_formats(cli, robot):

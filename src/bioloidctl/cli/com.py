@@ -14,7 +14,7 @@ from ..errors import UsageError
 from ..kinematics import balance
 from ..model import pose as posemod
 from . import options as opt
-from .common import Format, emit_csv, emit_json, emit_jsonl, handle_errors, stdout_console, warn
+from .common import Format, default_format, emit_csv, emit_json, emit_jsonl, handle_errors, stdout_console, warn
 
 CSV_HEADER = ["pose", "relative_to", "mass_g", "com_x_mm", "com_y_mm", "com_z_mm", "feet", "margin_mm", "stable"]
 
@@ -40,7 +40,9 @@ def com_command(
     ground_z: Optional[float] = typer.Option(
         None, "--ground-z", help="The ground is the plane z = this in the world frame (mm; default: the lowest sole)."
     ),
-    fmt: Format = typer.Option(Format.table, "--format", help="Output format."),
+    fmt: Optional[Format] = typer.Option(
+        None, "--format", help="Output format (default: table on a terminal, jsonl in a pipe or file)."
+    ),
 ) -> None:
     """Centre of mass of the whole robot, the feet on the ground, the support polygon and the
     static margin (signed distance of the CoM's ground projection to the polygon; > 0 inside).
@@ -53,6 +55,7 @@ def com_command(
 
       bioloidctl fk --pose init --format jsonl | bioloidctl com --input - --format jsonl
     """
+    fmt = fmt if fmt is not None else default_format()
     if not math.isfinite(tolerance) or tolerance < 0:
         raise UsageError(f"{tolerance} must be a finite number ≥ 0 (mm)", where="--tolerance")
     if ground_z is not None and not math.isfinite(ground_z):

@@ -7,12 +7,13 @@ from typing import Any, Optional
 import numpy as np
 import typer
 
-from ..errors import UsageError
+from ..errors import InputError, UsageError
 from ..kinematics import matrix_to_pry, pry_to_matrix
 from ..kinematics.rpy import GIMBAL_EPS
 from ..kinematics.transforms import is_rotation
 from .common import (
     Format,
+    default_format,
     emit_csv,
     emit_json,
     emit_jsonl,
@@ -36,10 +37,22 @@ def _convert(vals: list[float], where: str) -> dict[str, Any]:
     return {"matrix": M, "pry_deg": pry, "gimbal_lock": lock}
 
 
-def _record_values(line: str, where: str) -> list[float]:
+def _record_values(line: str, where: str, frame: str | None = None) -> list[float]:
     s = line.strip()
     if s.startswith("{"):
         obj = parse_json_line(s, where)
+        if not isinstance(obj, dict):
+            raise InputError("a JSON line must be an object", where=where)
+        if isinstance(obj.get("frames"), dict):  # fk output: the --frame one, or its only frame
+            frames = obj["frames"]
+            if frame is None:
+                if len(frames) != 1:
+                    names = ", ".join(frames)
+                    raise UsageError(f"the fk record has frames {names}: pick one with --frame", where=where)
+                frame = next(iter(frames))
+            if frame not in frames or not isinstance(frames[frame], dict):
+                raise InputError(f"the fk record has no frame {frame!r}", where=where)
+            obj = frames[frame]
         if "matrix" in obj:
             vals = np.asarray(obj["matrix"], dtype=float).reshape(-1).tolist()
         elif "pry_deg" in obj:
@@ -61,7 +74,12 @@ def rpy_command(
     input: Optional[str] = typer.Option(
         None, "--input", "-i", help="Batch: one item a line (3, 9 or 16 numbers, or JSON); - = stdin."
     ),
-    fmt: Format = typer.Option(Format.table, "--format", help="Output format."),
+    frame: Optional[str] = typer.Option(
+        None, "--frame", "-f", help="--input of fk records: the frame to take (default: the only one)."
+    ),
+    fmt: Optional[Format] = typer.Option(
+        None, "--format", help="Output format (default: table on a terminal, jsonl in a pipe or file)."
+    ),
 ) -> None:
     """Pitch-roll-yaw angles of a rotation, or the rotation of pitch-roll-yaw angles.
 
@@ -74,7 +92,10 @@ def rpy_command(
       bioloidctl rpy --angles "30 0 45" --format json
 
       printf '10 20 30\\n' | bioloidctl rpy --input - --format jsonl
+
+      bioloidctl fk --pose init --frames r_foot --format jsonl | bioloidctl rpy --input -
     """
+    fmt = fmt if fmt is not None else default_format()
     given = [v for v in (matrix, angles, input) if v is not None]
     if len(given) != 1:
         raise UsageError("give exactly one of --matrix, --angles, --input")
@@ -93,7 +114,7 @@ def rpy_command(
         base = "stdin" if input == "-" else input
         for lineno, line in read_lines(input):
             where = f"{base}:{lineno}"
-            vals = _record_values(line, where)
+            vals = _record_values(line, where, frame)
             if len(vals) not in counts:
                 raise UsageError(f"expected {' or '.join(map(str, counts))} numbers, got {len(vals)}", where=where)
             items.append(_convert(vals, where))
