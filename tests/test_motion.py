@@ -229,3 +229,20 @@ def test_play_reaches_the_last_key_frame(cli):
     finally:
         proc.terminate()
         proc.wait(5)
+
+
+def test_motion_fk_of_every_page_in_one_run(cli):
+    f = data_file("motions/bio_prm_humanoidtypea_en.mtn")
+    r = cli("motion", "fk", str(f), "--page", "all", "--format", "jsonl", "--rate", "10")
+    assert r.code == 0, r.err
+    recs = [json.loads(x) for x in r.out.splitlines()]
+    starts = sorted({x["start_page"] for x in recs})
+    m = mtn.load(f)
+    assert starts == [p.number for p in m.pages if p.steps and p.name.strip()]
+    one = cli("motion", "fk", str(f), "--page", "31", "--format", "jsonl", "--rate", "10")
+    mine = [x for x in recs if x["start_page"] == 31]
+    assert [{k: v for k, v in x.items() if k != "start_page"} for x in mine] == [
+        json.loads(x) for x in one.out.splitlines()
+    ]
+    r = cli("motion", "fk", str(f), "--page", "all", "--format", "json")
+    assert r.code == 2

@@ -148,7 +148,7 @@ def validate_cmd(
 @handle_errors
 def fk_cmd(
     path: Path = FileArg,
-    page: int = typer.Option(..., "--page", "-p", help="Page number (1-based)."),
+    page: str = typer.Option(..., "--page", "-p", help="Page number (1-based), or all (every named page)."),
     frames: str = typer.Option("r_foot,l_foot", "--frames", "-f", help="Frames to follow."),
     relative_to: Optional[str] = typer.Option(None, "--relative-to", "-r", help="Reference frame (default per frame)."),
     rate: float = typer.Option(50.0, "--rate", help="Samples per second."),
@@ -162,16 +162,40 @@ def fk_cmd(
     controller's step interpolation (trapezoid, ramps = inertial force × 8 ms; see docs), with
     the centre of mass (com_mm), the cart-table ZMP (zmp_mm) in each sample's ground frame, their
     margins to the support polygon (margin_mm, zmp_margin_mm; > 0 inside) and the feet in contact.
-    --plot also draws the CoM and ZMP over the support polygons."""
-    if rate <= 0 or rate > 10_000:
+    --plot also draws the CoM and ZMP over the support polygons. --page all: every named page
+    with steps (each with its linked pages) in one run, each record with its start_page (jsonl or
+    csv)."""
+    import math
+
+    if not (math.isfinite(rate) and 0 < rate <= 10_000):
         raise UsageError(f"--rate {rate} must be in (0, 10000]")
     robot = opt.load_model(model, limits)
     m = mtn.load(path)
+    if page.strip().lower() == "all":
+        if fmt not in (Format.jsonl, Format.csv) or plot:
+            raise UsageError("--page all writes jsonl or csv, without --plot")
+        starts = [p.number for p in m.pages if p.steps and p.name.strip()]
+        for k, n in enumerate(starts):
+            _fk_page(path, m, robot, n, frames, relative_to, rate, follow, None, fmt, n, header=k == 0)
+        looping = [n for n in starts if playback.sequence(m, n, follow)[1]]
+        if looping:
+            err_console.print(
+                f"note: {len(looping)} pages' links loop (each page of a loop is played once)", markup=False
+            )
+        return
+    try:
+        number = int(page)
+    except ValueError:
+        raise UsageError(f"{page!r} is not a page number or all", where="--page") from None
+    _fk_page(path, m, robot, number, frames, relative_to, rate, follow, plot, fmt, None)
+
+
+def _fk_page(path, m, robot, page: int, frames, relative_to, rate, follow, plot, fmt, start_page, header=True):
     m.page(page)  # "no page N" before anything else
     pages, loops = playback.sequence(m, page, follow)
     if not any(p.steps for p in pages):
         raise UsageError(f"page {page} has no steps", where=str(path))
-    if loops:
+    if loops and start_page is None:
         err_console.print(f"note: page {page}'s links loop; each page is played once", markup=False)
     segs = playback.schedule(pages)
     t, pos, pg, st = playback.sample(segs, rate)
@@ -206,16 +230,32 @@ def fk_cmd(
                 more = ["" if isinstance(v, float) and np.isnan(v) else v for v in more]
             for n in names:
                 T = res[n][1][k]
-                rows.append([t[k], pg[k], st[k], n, res[n][0], *T[:3, 3], *pry[n][k], *more])
+                lead = [start_page] if start_page is not None else []
+                rows.append([*lead, t[k], pg[k], st[k], n, res[n][0], *T[:3, 3], *pry[n][k], *more])
         emit_csv(
-            ["t_s", "page", "step", "frame", "relative_to", "x_mm", "y_mm", "z_mm", "pitch_deg", "roll_deg", "yaw_deg"]
+            (["start_page"] if start_page is not None else [])
+            + [
+                "t_s",
+                "page",
+                "step",
+                "frame",
+                "relative_to",
+                "x_mm",
+                "y_mm",
+                "z_mm",
+                "pitch_deg",
+                "roll_deg",
+                "yaw_deg",
+            ]
             + (extra if bal is not None else []),
             rows,
+            with_header=header,
         )
         return
 
     def record(k: int) -> dict[str, Any]:
         rec: dict[str, Any] = {
+            **({"start_page": start_page} if start_page is not None else {}),
             "t_s": float(t[k]),
             "page": int(pg[k]),
             "step": int(st[k]),
