@@ -142,3 +142,22 @@ def test_newcomer_defects(cli, tmp_path):
     out = tmp_path / "nodir" / "x.glb"
     r = cli("convert", "-o", str(out))
     assert r.code == 0 and out.exists()
+
+
+@pytest.mark.parametrize(
+    "opt",
+    [
+        ["--voxel", "nan"],
+        ["--voxel", "inf"],
+        ["--grid", "nan"],
+        ["--grid", "0.01"],
+        ["--seed", "-1"],
+        ["--samples", "100000000000000000000000"],
+        ["--sweep", "L7=nan:90:3"],
+    ],
+)
+def test_workspace_options_are_refused_in_one_line(cli, tmp_path, opt):
+    r = cli("workspace", "--chain", "r_leg", "--samples", "1000", *opt, "-o", str(tmp_path / "w"))
+    assert r.code == 2 and r.out == "" and opt[0] in r.err
+    one_line(r)
+    assert not (tmp_path / "w").exists()

@@ -84,7 +84,12 @@ def _parse_sweep(text: str) -> tuple[str, np.ndarray]:
     try:
         name, rng = text.split("=", 1)
         a, b, n = rng.split(":")
-        values = np.linspace(float(a), float(b), int(n))
+        lo, hi, count = float(a), float(b), int(n)
+        if not (np.isfinite(lo) and np.isfinite(hi)):
+            raise ValueError
+        if not 2 <= count <= 1000:
+            raise UsageError(f"{text!r}: COUNT must be 2…1000", where="--sweep")
+        values = np.linspace(lo, hi, count)
     except ValueError:
         raise UsageError(
             f"{text!r}: expected PARAM=START:STOP:COUNT, e.g. L7=60:90:7 or id13.min=-142:-60:5", where="--sweep"
@@ -131,8 +136,20 @@ def workspace_command(
     orientation histograms), report.md, points.ply, voxels.glb and PNG plots; prints report.json's
     summary on stdout.
     """
+    import math
+
     if sampler not in ("random", "sobol", "grid"):
         raise UsageError(f"unknown sampler {sampler!r}; use random, sobol or grid", where="--sampler")
+    if not (math.isfinite(voxel) and 0.1 <= voxel <= 1000):
+        raise UsageError(f"{voxel} must be a voxel edge in [0.1, 1000] mm", where="--voxel")
+    if grid is not None and not (math.isfinite(grid) and 0.5 <= grid <= 180):
+        raise UsageError(
+            f"{grid} must be a grid step in [0.5, 180] degrees (finer grids do not fit in memory)", where="--grid"
+        )
+    if seed < 0 or seed >= 2**63:
+        raise UsageError(f"{seed} must be a seed in 0…2⁶³−1", where="--seed")
+    if samples > 10**11:
+        raise UsageError(f"{samples} samples is beyond 10¹¹ (hours of work); sample less", where="--samples")
     if grid is not None:
         sampler = "grid"
     if sampler == "grid" and grid is None:
