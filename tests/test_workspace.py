@@ -155,7 +155,7 @@ def test_cli_sweep_table(cli, tmp_path):
         (["--constraint", "upright"], "unknown constraint"),
         (["--engine", "spark"], "unknown engine"),
         (["--sweep", "L7=1:2"], "PARAM=START:STOP:COUNT"),
-        (["--voxel", "0"], "--voxel must be positive"),
+        (["--voxel", "0"], "must be a voxel edge in [0.1, 1000] mm"),
     ],
 )
 def test_cli_errors(cli, tmp_path, args, needle):
