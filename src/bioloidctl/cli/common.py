@@ -140,11 +140,15 @@ def parse_list(text: str | None) -> list[str] | None:
     return items or None
 
 
-def read_lines(source: str) -> Iterator[tuple[int, str]]:
-    """``(line number, text)`` of non-blank lines of a file or ``-`` (stdin)."""
+def read_lines(source: str, binary: bool = False) -> Iterator[tuple[int, Any]]:
+    """``(line number, text)`` of non-blank lines of a file or ``-`` (stdin); ``binary``: the
+    lines as bytes (for the chunked JSON readers, which decode them themselves)."""
     where = "stdin" if source == "-" else source
     try:
-        fh = sys.stdin if source == "-" else open(source, encoding="utf-8")
+        if binary:
+            fh = sys.stdin.buffer if source == "-" else open(source, "rb")
+        else:
+            fh = sys.stdin if source == "-" else open(source, encoding="utf-8")
     except FileNotFoundError:
         raise InputError("no such file", where=where) from None
     except IsADirectoryError:
@@ -156,7 +160,7 @@ def read_lines(source: str) -> Iterator[tuple[int, str]]:
     except UnicodeDecodeError:
         raise InputError("not UTF-8 text", where=where) from None
     finally:
-        if fh is not sys.stdin:
+        if source != "-":
             fh.close()
 
 

@@ -170,23 +170,20 @@ def _stream(
                 S.tidy(np.degrees(kinematics.matrix_to_pry(T))),
             )
         qt = S.tidy(q).tolist()
+        items = list(per.items())
+
+        def record(r: int, items=items, qt=qt) -> dict[str, Any]:
+            return {
+                "frames": {
+                    n: {"relative_to": ref, "position_mm": P[r], "pry_deg": R[r], "matrix": T[r]}
+                    for n, (ref, T, P, R) in items
+                },
+                "angles_deg": dict(zip(ids, qt[r])),
+            }
+
         parts: list[bytes] = []
         if fmt is Format.jsonl and not ch.errors:  # the common case, one comprehension
-            items = list(per.items())
-            dumps = S.dumps
-            parts = [
-                dumps(
-                    {
-                        "frames": {
-                            n: {"relative_to": ref, "position_mm": P[r], "pry_deg": R[r], "matrix": T[r]}
-                            for n, (ref, T, P, R) in items
-                        },
-                        "angles_deg": dict(zip(ids, qt[r])),
-                    }
-                )
-                + b"\n"
-                for r in ch.rows
-            ]
+            parts = [S.dumps(record(r)) + b"\n" for r in ch.rows]
             first = False
             S.write(parts)
             seen += len(ch.rows)
@@ -206,14 +203,7 @@ def _stream(
                     warn(ch.errors[k])
                 continue
             if fmt in (Format.jsonl, Format.json):
-                rec = {
-                    "frames": {
-                        n: {"relative_to": ref, "position_mm": P[row], "pry_deg": R[row], "matrix": T[row]}
-                        for n, (ref, T, P, R) in per.items()
-                    },
-                    "angles_deg": dict(zip(ids, qt[row])),
-                }
-                b = S.dumps(rec)
+                b = S.dumps(record(row))
                 parts.append(b + b"\n" if fmt is Format.jsonl else (b"" if first else b",") + b)
                 first = False
             elif fmt is Format.csv:

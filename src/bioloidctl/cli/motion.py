@@ -484,10 +484,7 @@ def edit_cmd(
     from .common import read_lines
 
     robot = opt.load_model(model, limits)
-    try:
-        original = path.read_bytes()
-    except OSError as exc:
-        raise mtn.MotionError(f"cannot read: {exc.strerror}", where=str(path)) from None
+    original = mtn.read_bytes(path)  # kept: untouched pages are written back byte for byte
     m = mtn.loads(original, str(path))
     p = m.page(page)
     if name is not None:
@@ -597,10 +594,7 @@ def capture_cmd(
         raise UsageError(f"{every} must be seconds in [0.05, 600]", where="--every")
     t_step = E.quantised_time(step_time, "--step-time")
     robot = opt.load_model(model, limits)
-    try:
-        original = path.read_bytes()
-    except OSError as exc:
-        raise mtn.MotionError(f"cannot read: {exc.strerror}", where=str(path)) from None
+    original = mtn.read_bytes(path)  # kept: untouched pages are written back byte for byte
     m = mtn.loads(original, str(path))
     p = m.page(page)
     if step is not None and not 1 <= step <= len(p.steps):
@@ -638,7 +632,7 @@ def capture_cmd(
         p = replace(p, steps=tuple(steps))
     else:
         p = E.insert_steps(p, captured, None)
-    E.check_pages(m, {page: p}, str(path))
+    E.check_pages({page: p}, str(path))
     target = out or path
     E.save(original, {page: p}, target, backup=out is None)
     emit_json(

@@ -303,17 +303,14 @@ def pose_cmd(
 
     _check_time_speed(time_s, speed)
     robot = opt.load_model(model, limits)
-    q = opt.single_pose(robot, angles, positions, pose)
-    if q is None:
+    if angles is None and positions is None and pose is None:
         raise UsageError("give the pose: --pose init, --angles … or --positions …")
-    named: set[int] = set(robot.motor_ids) if pose else set()
+    # --fill is the base the named ids go on top of, as --pose is (--pose already names them all)
+    q = opt.single_pose(robot, angles, positions, pose if pose is not None else fill)
+    named: set[int] = set(robot.motor_ids) if pose is not None or fill is not None else set()
     for text, what in ((angles, "--angles"), (positions, "--positions")):
         if text:
             named |= set(parse_id_values(text, what))
-    if fill is not None:
-        base = posemod.named_pose(robot, fill)
-        q = np_where_named(robot, q, base, named)
-        named = set(robot.motor_ids)
     lim = robot.limits_deg()
     goals = checked_goals(
         {m: float(v) for m, v in zip(robot.motor_ids, q) if m in named},
@@ -326,15 +323,6 @@ def pose_cmd(
     else:
         how = f"in {time_s:g} s" if speed is None else f"at speed {speed}"
         stdout_console().print(f"moving {len(goals)} servo(s) {how} (one SYNC_WRITE, {rec['bytes']} bytes)")
-
-
-def np_where_named(robot, q, base, named: set[int]):
-    """``q`` for the named ids, ``base`` for the others."""
-    out = base.copy()
-    for j, m in enumerate(robot.motor_ids):
-        if m in named:
-            out[j] = q[j]
-    return out
 
 
 def _on_off(value: str) -> bool:

@@ -15,7 +15,6 @@ JSON is parsed and written with ``orjson`` when it is installed (the stdlib othe
 from __future__ import annotations
 
 import json
-import math
 import sys
 from collections.abc import Iterator
 from dataclasses import dataclass, field
@@ -70,20 +69,9 @@ def tidy(a: np.ndarray, digits: int = 15) -> np.ndarray:
 
 def raw_lines(source: str) -> Iterator[tuple[int, bytes]]:
     """``(line number, bytes)`` of the non-blank lines of a file or ``-`` (stdin)."""
-    where = "stdin" if source == "-" else source
-    try:
-        fh = sys.stdin.buffer if source == "-" else open(source, "rb")
-    except FileNotFoundError:
-        raise InputError("no such file", where=where) from None
-    except IsADirectoryError:
-        raise InputError("is a directory", where=where) from None
-    try:
-        for i, line in enumerate(fh, 1):
-            if line.strip():
-                yield i, line
-    finally:
-        if source != "-":
-            fh.close()
+    from .common import read_lines
+
+    return read_lines(source, binary=True)
 
 
 def parse(line: bytes, where: str) -> Any:
@@ -255,10 +243,6 @@ def write(parts: list[bytes]) -> None:
     out = sys.stdout.buffer
     out.write(b"".join(parts))
     out.flush()
-
-
-def finite_or_none(x: float) -> float | None:
-    return None if math.isnan(x) else float(x)
 
 
 __all__ = ["CHUNK", "Chunk", "LimitWarnings", "PoseParser", "chunks", "dumps", "error_record", "loads", "tidy", "write"]

@@ -15,7 +15,7 @@ import numpy as np
 from ..ax12 import POSITION_MAX, position_from_deg
 from ..fileio import write_atomic
 from .check import TIME_MAX_S, TIME_MIN_S
-from .mtn import MAX_STEPS, Motion, MotionError, Page, Step, loads, splice
+from .mtn import MAX_STEPS, MotionError, Page, Step, loads, splice
 
 TICK_S = 0.008
 
@@ -106,7 +106,7 @@ def save(original: bytes, edited: dict[int, Page], out: str | os.PathLike[str], 
     return data
 
 
-def check_pages(m: Motion, pages: dict[int, Page], where: str) -> None:
+def check_pages(pages: dict[int, Page], where: str) -> None:
     for p in pages.values():
         _steps_ok(p, where)
 

@@ -13,7 +13,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..ax12 import deg_from_position, position_from_deg
+from ..ax12 import position_from_deg
 from . import playback
 from .check import TIME_MAX_S, TIME_MIN_S
 from .mtn import MAX_PAGES, MAX_STEPS, N_IDS, Motion, MotionError, Page, Step
@@ -124,9 +124,4 @@ def motion_of(pages: list[Page], enable_ids: list[int]) -> Motion:
     return Motion(version="1.00", enable=enable, pages=tuple(allp))
 
 
-def deg_of(pages: list[Page], motor_ids: list[int]) -> np.ndarray:
-    """The key frames' angles ``(S, n)`` (degrees)."""
-    return deg_from_position(np.array([[s.positions[i] for i in motor_ids] for p in pages for s in p.steps]))
-
-
-__all__ = ["TICK_S", "deg_of", "keyframe_indices", "motion_of", "to_pages"]
+__all__ = ["TICK_S", "keyframe_indices", "motion_of", "to_pages"]

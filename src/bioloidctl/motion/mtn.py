@@ -248,17 +248,23 @@ def _page(number: int, cur: dict, where: str) -> Page:
     )
 
 
-def read(path: str | os.PathLike[str]) -> Motion:
+def read_bytes(path: str | os.PathLike[str]) -> bytes:
+    """A motion file's bytes (within the size cap), or a one-line :class:`MotionError`."""
     try:
         size = Path(path).stat().st_size
         if size > MAX_BYTES:
             raise MotionError(f"file is {size} bytes, over the {MAX_BYTES}-byte limit", where=str(path))
-        data = Path(path).read_bytes()
+        return Path(path).read_bytes()
     except FileNotFoundError:
         raise MotionError("no such file", where=str(path)) from None
     except IsADirectoryError:
         raise MotionError("is a directory", where=str(path)) from None
-    return loads(data, str(path))
+    except OSError as exc:
+        raise MotionError(f"cannot read: {exc.strerror}", where=str(path)) from None
+
+
+def read(path: str | os.PathLike[str]) -> Motion:
+    return loads(read_bytes(path), str(path))
 
 
 def read_list(path: str | os.PathLike[str]) -> list[Motion]:

@@ -185,7 +185,6 @@ def doctor(
     bauds = list(bauds)
     servos: list[dict[str, Any]] = []
     dups: list[dict[str, Any]] = []
-    noise: list[dict[str, Any]] = []
     for b in bauds:
         bus = open_bus(b)
         try:
@@ -237,7 +236,7 @@ def doctor(
         missing = sorted(set(model_limits) - set(seen) - {d["id"] for d in dups})
     else:
         missing = []
-    return {"servos": servos, "duplicates": dups, "bauds_scanned": bauds, "missing_ids": missing, "noise": noise}
+    return {"servos": servos, "duplicates": dups, "bauds_scanned": bauds, "missing_ids": missing}
 
 
 # -- safe id and baud changes ---------------------------------------------------------------------
