@@ -11,9 +11,10 @@ from rich.table import Table
 
 from .. import model as model_pkg
 from ..errors import BioloidError, InputError, UsageError
-from ..kinematics import pry_to_matrix, tree_of
-from ..kinematics.solve import IKPlan, walk_legs
-from ..kinematics.transforms import is_rotation
+from ..kinematics import tree_of
+from ..kinematics.solve import LEG_IDS, IKPlan, legs_record, walk_legs
+from ..kinematics.targets import record_target
+from ..kinematics.targets import target as make_target
 from ..model import pose as posemod
 from . import options as opt
 from .common import (
@@ -32,77 +33,10 @@ from .common import (
 )
 
 
-def _matrix(vals: Any, where: str) -> np.ndarray:
-    try:
-        a = np.asarray(vals, dtype=np.float64).reshape(-1)
-    except (TypeError, ValueError):
-        raise InputError('"matrix" must be numbers', where=where) from None
-    if a.size not in (9, 12, 16):
-        raise InputError(f'"matrix" needs 9, 12 or 16 numbers, got {a.size}', where=where)
-    T = np.eye(4)
-    if a.size == 9:
-        T[:3, :3] = a.reshape(3, 3)
-    else:
-        T[:3, :] = a.reshape(-1, 4)[:3]
-    if not np.all(np.isfinite(T)) or not is_rotation(T[:3, :3], 1e-6):
-        raise InputError("the matrix is not a proper rotation (within 1e-6)", where=where)
-    return T
-
-
-def _pose(position: Any, pry: Any, matrix: Any, where: str) -> tuple[np.ndarray, bool]:
-    """A target from its parts → (4×4, has orientation)."""
-    if matrix is not None:
-        T = _matrix(matrix, where)
-        if position is not None:
-            T[:3, 3] = _vec(position, 3, "position_mm", where)
-        return T, True
-    if position is None:
-        raise InputError('a target needs "position_mm" (and "pry_deg") or "matrix"', where=where)
-    T = np.eye(4)
-    T[:3, 3] = _vec(position, 3, "position_mm", where)
-    if pry is not None:
-        T[:3, :3] = pry_to_matrix(np.radians(_vec(pry, 3, "pry_deg", where)))
-        return T, True
-    return T, False
-
-
-def _vec(v: Any, n: int, what: str, where: str) -> np.ndarray:
-    try:
-        a = np.asarray(v, dtype=np.float64).reshape(-1)
-    except (TypeError, ValueError):
-        raise InputError(f'"{what}" must be {n} numbers', where=where) from None
-    if a.size != n or not np.all(np.isfinite(a)):
-        raise InputError(f'"{what}" must be {n} finite numbers', where=where)
-    return a
-
-
-def _record_target(obj: Any, frame: str, where: str) -> tuple[np.ndarray, bool, str | None]:
-    """A JSON Lines target → (T, has_rot, reference or None). Accepts ik targets and fk output."""
-    if not isinstance(obj, dict):
-        raise InputError("a target line must be a JSON object", where=where)
-    if "frames" in obj:
-        frames = obj["frames"]
-        if not isinstance(frames, dict) or frame not in frames:
-            raise InputError(f"fk output without frame {frame!r} (run fk with --frames {frame})", where=where)
-        obj = frames[frame]
-        if not isinstance(obj, dict):
-            raise InputError(f"frame {frame!r} is not an object", where=where)
-    T, has_rot = _pose(obj.get("position_mm"), obj.get("pry_deg"), obj.get("matrix"), where)
-    ref = obj.get("relative_to")
-    return T, has_rot, ref if isinstance(ref, str) else None
-
-
 def _seed(robot: Any, text: str | None) -> np.ndarray:
-    if text is None or text == "init":
-        return posemod.init_pose(robot)
-    if text in posemod.NAMED_POSES:
-        return posemod.named_pose(robot, text)
-    base = posemod.init_pose(robot)
-    given = parse_id_values(text, "--seed")
-    posemod.from_angles(robot, given, "--seed")  # checks the ids
-    for mid, v in given.items():
-        base[robot.motor_ids.index(mid)] = v
-    return base
+    if text is None or text in posemod.NAMED_POSES:
+        return posemod.reference_pose(robot, text or "init")
+    return posemod.reference_pose(robot, parse_id_values(text, "--seed"), "--seed")
 
 
 @handle_errors
@@ -177,7 +111,7 @@ def ik_command(
     leg = plan.limb is not None and not plan.arm
     if input is None:
         if matrix is not None:
-            T, has_rot = _pose(
+            T, has_rot = make_target(
                 parse_numbers(target, "--target", (3,)) if target else None,
                 None,
                 parse_numbers(matrix, "--matrix", (9, 12, 16)),
@@ -185,7 +119,7 @@ def ik_command(
             )
         else:
             assert target is not None
-            T, has_rot = _pose(
+            T, has_rot = make_target(
                 parse_numbers(target, "--target", (3,)),
                 parse_numbers(pry, "--pry", (3,)) if pry else None,
                 None,
@@ -242,7 +176,7 @@ def _stream(plan, source: str, q_seed, leg: bool, all_solutions: bool, fmt: Form
     from .common import clean
 
     def parse_one(obj, where):
-        T, has_rot, ref = _record_target(obj, plan.frame, where)
+        T, has_rot, ref = record_target(obj, plan.frame, where)
         return (T, has_rot, ref or plan.relative_to)
 
     all_errors: list[str] = []
@@ -353,11 +287,11 @@ def _legs(robot, tree, target, pry, matrix, swing, swing_pry, support, input, q_
     labels: list[str] = []
     if input is None:
         if matrix is not None:
-            P, _ = _pose(None, None, parse_numbers(matrix, "--matrix", (9, 12, 16)), "--matrix")
+            P, _ = make_target(None, None, parse_numbers(matrix, "--matrix", (9, 12, 16)), "--matrix")
             if target:
                 P[:3, 3] = parse_numbers(target, "--target", (3,))
         else:
-            P, _ = _pose(
+            P, _ = make_target(
                 parse_numbers(target or "", "--target", (3,)),
                 parse_numbers(pry or "0 0 0", "--pry", (3,)),
                 None,
@@ -365,7 +299,7 @@ def _legs(robot, tree, target, pry, matrix, swing, swing_pry, support, input, q_
             )
         if swing is None:
             raise UsageError('--chain legs needs --swing "x y z" (the swing foot in the support foot\'s frame)')
-        S, _ = _pose(
+        S, _ = make_target(
             parse_numbers(swing, "--swing", (3,)),
             parse_numbers(swing_pry or "0 0 0", "--swing-pry", (3,)),
             None,
@@ -384,13 +318,13 @@ def _legs(robot, tree, target, pry, matrix, swing, swing_pry, support, input, q_
                 or not isinstance(obj.get("swing"), dict)
             ):
                 raise InputError('a legs line needs {"pelvis": {...}, "swing": {...}}', where=where)
-            P, _ = _pose(
+            P, _ = make_target(
                 obj["pelvis"].get("position_mm"),
                 obj["pelvis"].get("pry_deg", [0, 0, 0]),
                 obj["pelvis"].get("matrix"),
                 where,
             )
-            S, _ = _pose(
+            S, _ = make_target(
                 obj["swing"].get("position_mm"),
                 obj["swing"].get("pry_deg", [0, 0, 0]),
                 obj["swing"].get("matrix"),
@@ -401,22 +335,10 @@ def _legs(robot, tree, target, pry, matrix, swing, swing_pry, support, input, q_
     P = np.stack([a for a, _ in items])
     S = np.stack([b for _, b in items])
     pairs = walk_legs(robot, tree, P, S, support[0], q_seed)
-    ids = tuple(sorted((7, 8, 9, 10, 11, 12, 13, 14, 15, 16, 17, 18)))
     records, errors = [], []
     for i, (a, b) in enumerate(pairs):
-        if a.error or b.error:
-            msg = "; ".join(f"{'right' if o.ids[0] == 7 else 'left'} leg: {o.error}" for o in (a, b) if o.error)
-            records.append({"error": msg})
-            errors.append(f"{labels[i]}: {msg}")
-            continue
-        ang = {**a.record(False)["angles_deg"], **b.record(False)["angles_deg"]}
-        pos = {**a.record(False)["positions"], **b.record(False)["positions"]}
-        rec = {
-            "angles_deg": {str(m): ang[str(m)] for m in ids},
-            "positions": {str(m): pos[str(m)] for m in ids},
-            "residual_mm": max(a.solutions[0].residual_mm, b.solutions[0].residual_mm),
-            "residual_deg": max(a.solutions[0].residual_deg, b.solutions[0].residual_deg),
-            "solver": "closed",
-        }
+        rec = legs_record(a, b)
         records.append(rec)
-    _render(records, labels, ids, fmt, input is not None, False, errors)
+        if "error" in rec:
+            errors.append(f"{labels[i]}: {rec['error']}")
+    _render(records, labels, LEG_IDS, fmt, input is not None, False, errors)

@@ -271,6 +271,31 @@ def walk_legs(
     return list(zip(a, b))
 
 
+LEG_IDS = (7, 8, 9, 10, 11, 12, 13, 14, 15, 16, 17, 18)
+
+
+def legs_record(support_leg: Outcome, swing_leg: Outcome) -> dict[str, Any]:
+    """One ``walk_legs`` result as a record: the 12 leg angles and positions (id order), the worst
+    residuals, or ``{"error": …}`` naming the leg that failed."""
+    pair = (support_leg, swing_leg)
+    if any(o.error for o in pair):
+        msg = "; ".join(f"{'right' if o.ids[0] == 7 else 'left'} leg: {o.error}" for o in pair if o.error)
+        return {"error": msg}
+    ang: dict[str, float] = {}
+    pos: dict[str, int] = {}
+    for o in pair:
+        r = o.record(False)
+        ang.update(r["angles_deg"])
+        pos.update(r["positions"])
+    return {
+        "angles_deg": {str(m): ang[str(m)] for m in LEG_IDS},
+        "positions": {str(m): pos[str(m)] for m in LEG_IDS},
+        "residual_mm": max(o.solutions[0].residual_mm for o in pair),
+        "residual_deg": max(o.solutions[0].residual_deg for o in pair),
+        "solver": "closed",
+    }
+
+
 def leg_solve(T: Array, side: str, frame: str, limits_deg: Array, seed_deg: Array) -> tuple[Array, Array, Array]:
     """Vectorised leg IK with the limits and the ordering, no per-target Python (the fast path).
 

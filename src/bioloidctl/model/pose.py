@@ -26,6 +26,7 @@ __all__ = [
     "limit_violations",
     "check_limits",
     "from_record",
+    "reference_pose",
     "Violation",
 ]
 
@@ -153,6 +154,18 @@ def check_limits(robot: Robot, q_deg: np.ndarray) -> None:
     if v:
         more = f" (and {len(v) - 1} more)" if len(v) > 1 else ""
         raise JointLimitError(v[0].message() + more)
+
+
+def reference_pose(robot: Robot, given: str | Mapping[int, float], where: str = "seed") -> np.ndarray:
+    """A reference pose (IK seed): a named pose, or ``{id: degrees}`` on top of the init pose."""
+    if isinstance(given, str):
+        return named_pose(robot, given)
+    base = init_pose(robot)
+    from_angles(robot, given, where)  # checks the ids
+    ids = robot.motor_ids
+    for mid, v in given.items():
+        base[ids.index(mid)] = v
+    return base
 
 
 def from_record(robot: Robot, record: object, where: str) -> np.ndarray:

@@ -2,8 +2,12 @@
 
 from __future__ import annotations
 
+from collections.abc import Callable
+from typing import Any
+
 from ..ax12 import POSITION_MAX, POSITION_MIN, deg_from_position, position_from_deg
-from ..errors import JointLimitError
+from ..errors import JointLimitError, ServoError
+from . import protocol as P
 from .bus import Bus
 
 
@@ -78,3 +82,51 @@ def readiness(states: dict[int, dict[str, int]]) -> tuple[list[int], dict[int, i
     off = [i for i, s in states.items() if not s["torque_enable"] or s["torque_limit"] == 0]
     bad = {i: s["error"] for i, s in states.items() if s["error"]}
     return off, bad
+
+
+def safe_move(
+    bus: Bus,
+    goals: dict[int, int],
+    time_s: float,
+    speed: int | None,
+    torque_on: bool,
+    anyway: bool,
+    warn: Callable[[str], None] = lambda _m: None,
+) -> dict[str, Any]:
+    """Send ``goals`` from where the servos are, in ``time_s`` (or at ``speed``), after checking
+    each one's torque and error state; nothing is sent if any check fails."""
+    states = servo_states(bus, goals)
+    off, bad = readiness(states)
+    if bad:
+        names = "; ".join(f"id {i}: {', '.join(P.error_messages(e))}" for i, e in sorted(bad.items()))
+        warn(f"servos in an error state: {names}")
+        if not anyway:
+            raise ServoError(
+                f"servos in an error state ({names}): nothing sent; servo doctor says what to do, "
+                "--anyway sends regardless"
+            )
+    if off:
+        ids = ", ".join(map(str, off))
+        shut = [i for i in off if states[i]["torque_limit"] == 0]
+        if torque_on and not shut:
+            warn(f"torque is off on ids {ids}: turning it on")
+            bus.torque(off, True)
+        elif not anyway:
+            why = f" (ids {', '.join(map(str, shut))} have torque limit 0: a shutdown)" if shut else ""
+            raise ServoError(
+                f"torque is off on ids {ids}{why}: they would not move; nothing sent (--torque-on turns it on "
+                "first, --anyway sends the goals regardless)"
+            )
+        else:
+            warn(f"torque is off on ids {ids}: they will not move")
+    present = {i: st["present_position"] for i, st in states.items()}
+    speeds = {i: speed for i in goals} if speed is not None else move_speeds(present, goals, time_s)
+    n = bus.sync_write_goal_speed({i: (g, speeds[i]) for i, g in goals.items()})
+    return {
+        "positions": {str(k): v for k, v in goals.items()},
+        "speeds": {str(k): v for k, v in speeds.items()},
+        "from": {str(k): v for k, v in present.items()},
+        "time_s": None if speed is not None else time_s,
+        "bytes": n,
+        "torque_turned_on": off if (off and torque_on) else [],
+    }
