@@ -16,6 +16,7 @@ from .motion import motion_app
 from .rpy import rpy_command
 from .servo import servo_app
 from .sim import sim_app
+from .view import view_command
 from .walk import walk_command
 from .workspace import workspace_command
 
@@ -53,6 +54,7 @@ app.command("com")(com_command)
 app.command("convert")(convert_command)
 app.command("workspace")(workspace_command)
 app.command("walk")(walk_command)
+app.command("view")(view_command)
 app.add_typer(servo_app, name="servo")
 app.add_typer(motion_app, name="motion")
 app.add_typer(sim_app, name="sim")

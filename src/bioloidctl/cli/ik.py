@@ -9,10 +9,9 @@ import numpy as np
 import typer
 from rich.table import Table
 
-from .. import model as model_pkg
 from ..errors import BioloidError, InputError, UsageError
 from ..kinematics import tree_of
-from ..kinematics.solve import LEG_IDS, IKPlan, legs_record, walk_legs
+from ..kinematics.solve import LEG_IDS, IKPlan, closed_form_serves, legs_record, walk_legs
 from ..kinematics.targets import record_target
 from ..kinematics.targets import target as make_target
 from ..model import pose as posemod
@@ -97,8 +96,7 @@ def ik_command(
     robot = opt.load_model(model, limits)
     tree = tree_of(robot)
     q_seed = _seed(robot, seed)
-    builtin = model_pkg.builtin()
-    same_geometry = robot.parts == builtin.parts and [m.axis for m in robot.motors] == [m.axis for m in builtin.motors]
+    same_geometry = closed_form_serves(robot)
     single_given = [n for n, v in (("--target", target), ("--matrix", matrix)) if v is not None]
     if input is not None and single_given:
         raise UsageError("--input cannot be combined with --target or --matrix")

@@ -71,6 +71,15 @@ class Outcome:
         return rec
 
 
+def closed_form_serves(robot: Robot) -> bool:
+    """Whether the closed forms (derived for the built-in Premium type A) hold for ``robot``: the
+    same part tree and joint axes as the built-in model (its limits, masses, names may differ)."""
+    from ..model import builtin
+
+    b = builtin()
+    return robot.parts == b.parts and [m.axis for m in robot.motors] == [m.axis for m in b.motors]
+
+
 def _rot_err_deg(A: Array, B: Array) -> Array:
     """Angle (deg) between rotations ``(..., 3, 3)`` (atan2 form: exact for small angles too)."""
     D = A @ np.swapaxes(B, -1, -2)

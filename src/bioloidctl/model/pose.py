@@ -27,6 +27,7 @@ __all__ = [
     "check_limits",
     "from_record",
     "reference_pose",
+    "mirrored",
     "Violation",
 ]
 
@@ -166,6 +167,29 @@ def reference_pose(robot: Robot, given: str | Mapping[int, float], where: str = 
     for mid, v in given.items():
         base[ids.index(mid)] = v
     return base
+
+
+MIRRORS = ("r2l", "l2r", "swap")
+
+
+def mirrored(robot: Robot, q_deg: np.ndarray, how: str) -> np.ndarray:
+    """The pose ``(..., n)`` mirrored through the model's mirror pairs (θ_left = −θ_right, as the
+    pairs are defined): ``r2l`` copies the right side onto the left, ``l2r`` the left onto the
+    right, ``swap`` exchanges them. The result is not limit-checked (see :func:`check_limits`)."""
+    if how not in MIRRORS:
+        raise UsageError(f"unknown mirror {how!r}; use {', '.join(MIRRORS)}", where="mirror")
+    pairs = robot.mirror.pairs()
+    if not pairs:
+        raise UsageError(f"the model {robot.name!r} has no mirror pairs", where="mirror")
+    q = np.array(q_deg, dtype=np.float64, copy=True)
+    src = np.asarray(q_deg, dtype=np.float64)
+    for r, left in pairs:
+        jr, jl = _index(robot, r, "mirror"), _index(robot, left, "mirror")
+        if how in ("r2l", "swap"):
+            q[..., jl] = -src[..., jr]
+        if how in ("l2r", "swap"):
+            q[..., jr] = -src[..., jl]
+    return q
 
 
 def from_record(robot: Robot, record: object, where: str) -> np.ndarray:

@@ -53,6 +53,8 @@ class Node:
     motor_id: int | None = None
     lines: np.ndarray | None = None  # (k, 2, 3) line segments, mm, for the skeleton
     part_index: int | None = None
+    #: a motor's fixed side: the part index whose joint this node turns back (its T is J⁻¹)
+    fixed_side_of: int | None = None
 
 
 @dataclass
@@ -170,7 +172,9 @@ def compose(
         if p.motor_id is not None and horn is not None:
             fixed_mesh, moving_mesh = (horn, body) if moving_is_body else (body, horn)
             scene.nodes[idx].mesh = moving_mesh
-            scene.add(Node(f"{label} fixed side #{i}", idx, Jinv, fixed_mesh, "motors", motor_id=p.motor_id))
+            scene.add(
+                Node(f"{label} fixed side #{i}", idx, Jinv, fixed_mesh, "motors", motor_id=p.motor_id, fixed_side_of=i)
+            )
         else:
             scene.nodes[idx].mesh = body
             if p.motor_id is None:
@@ -193,16 +197,9 @@ def compose(
             for k, (m, col) in enumerate(_triad(30, 1.5)):
                 scene.add(Node(f"frame {name} {'xyz'[k]}", fidx, np.eye(4), m, "frames", color=col))
     if "skeleton" in markers:
-        world = tree.part_poses(q)
-        segs = []
-        for i, p in enumerate(parts):
-            if p.parent >= 0:
-                segs.append([world[p.parent][:3, 3], world[i][:3, 3]])
-        for name, fr in tree.frames.items():  # the limb ends
-            if name in ("r_hand", "l_hand", "r_foot", "l_foot") and fr.part >= 0:
-                segs.append([world[fr.part][:3, 3], (world[fr.part] @ fr.offset)[:3, 3]])
-        if segs:
-            scene.add(Node("skeleton", -1, np.eye(4), None, "skeleton", lines=np.asarray(segs)))
+        segs = skeleton_segments(tree, np.degrees(q))
+        if len(segs):
+            scene.add(Node("skeleton", -1, np.eye(4), None, "skeleton", lines=segs))
     scene.ground_z_mm = _ground_z(tree, q)
     return scene
 
@@ -219,6 +216,36 @@ def _ground_z(tree: TreeKinematics, q_rad: np.ndarray) -> float | None:
     return float(min(W[n][..., 2, 3].min() for n in names))
 
 
+def posed_world(scene: Scene, tree: TreeKinematics, q_deg: np.ndarray) -> np.ndarray:
+    """Every node's pose ``(len(nodes), 4, 4)`` (mm, ``.rbt`` world) at the pose ``q_deg`` ``(n,)``:
+    the scene composed once, re-posed as often as a viewer needs (no meshes rebuilt)."""
+    q = np.radians(np.asarray(q_deg, dtype=np.float64))
+    out = np.empty((len(scene.nodes), 4, 4))
+    for k, n in enumerate(scene.nodes):
+        local = n.T
+        if n.part_index is not None:
+            p = tree.parts[n.part_index]
+            if p.joint >= 0:
+                local = p.T @ rot_axis(p.sign * q[p.joint], p.axis)
+        elif n.fixed_side_of is not None:
+            p = tree.parts[n.fixed_side_of]
+            local = invert(rot_axis(p.sign * q[p.joint], p.axis))
+        out[k] = local if n.parent < 0 else out[n.parent] @ local
+    return out
+
+
+def skeleton_segments(tree: TreeKinematics, q_deg: np.ndarray) -> np.ndarray:
+    """The kinematic skeleton at a pose: ``(k, 2, 3)`` segments (mm), part origin to part origin
+    and out to the hands and feet."""
+    q = np.radians(np.asarray(q_deg, dtype=np.float64))
+    world = tree.part_poses(q)
+    segs = [[world[p.parent][:3, 3], world[i][:3, 3]] for i, p in enumerate(tree.parts) if p.parent >= 0]
+    for name, fr in tree.frames.items():  # the limb ends
+        if name in ("r_hand", "l_hand", "r_foot", "l_foot") and fr.part >= 0:
+            segs.append([world[fr.part][:3, 3], (world[fr.part] @ fr.offset)[:3, 3]])
+    return np.asarray(segs).reshape(-1, 2, 3)
+
+
 def merged_world_mesh(scene: Scene, groups: set[str] | None = None) -> tuple[Mesh, list[tuple[float, float, float]]]:
     """Every mesh of the scene in world coordinates (mm), with a colour per face (for previews)."""
     world = scene.world()
@@ -232,4 +259,4 @@ def merged_world_mesh(scene: Scene, groups: set[str] | None = None) -> tuple[Mes
     return (merge(*meshes) if meshes else Mesh(np.zeros((0, 3)), np.zeros((0, 3), int))), cols
 
 
-__all__ = ["Node", "Scene", "compose", "parse_color", "parse_transparency", "merged_world_mesh"]
+__all__ = ["Node", "Scene", "compose", "posed_world", "skeleton_segments", "parse_color", "parse_transparency", "merged_world_mesh"]
