@@ -6,7 +6,7 @@ BIN     = $(VENV)/bin
 DEMO_VENV ?= .venv-demo
 DBIN    = $(DEMO_VENV)/bin
 
-.PHONY: demo test lint bench clean
+.PHONY: demo test view lint bench clean
 
 $(BIN)/bioloidctl: pyproject.toml
 	$(PYTHON) -m venv $(VENV)
@@ -31,6 +31,13 @@ demo: $(DBIN)/bioloidctl
 	$(DBIN)/bioloidctl convert -o demo/robot.glb
 	$(DBIN)/bioloidctl convert -o demo/robot.png
 	@echo "wrote demo/robot.glb (open it in any glTF viewer) and demo/robot.png"
+
+## view: set up (with the view extra), then serve the pose editor in the browser (Ctrl-C stops);
+## MTN=file.mtn opens a motion file (default: the official one in ../shared/data when present)
+MTN ?= $(wildcard ../shared/data/motions/bio_prm_humanoidtypea_en.mtn)
+view: $(DBIN)/bioloidctl
+	$(DBIN)/pip install -q -e '.[view]'
+	$(DBIN)/bioloidctl view $(if $(MTN),--motion $(MTN)) $(if $(PORT),--port $(PORT))
 
 ## test: set up, lint, run the test suite
 test: $(BIN)/bioloidctl

@@ -14,7 +14,7 @@ import pytest
 from conftest import ROOT, data_file, run
 
 #: docs whose indented ``bioloidctl …`` lines are all run (the others are to follow: #18)
-RUN_ALL = ["mass.md", "simulation.md", "walk.md"]
+RUN_ALL = ["mass.md", "simulation.md", "walk.md", "viewer.md"]
 
 
 def examples(doc: str) -> list[str]:

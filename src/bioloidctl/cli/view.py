@@ -61,7 +61,7 @@ def view_command(
     def open_bus(p: str, b: int) -> Bus:
         return Bus(open_transport(p, b))
 
-    server, _app = serve(
+    server, app = serve(
         PoseSession(robot),
         host=host,
         http_port=http_port,
@@ -82,4 +82,5 @@ def view_command(
     except KeyboardInterrupt:
         pass
     finally:
+        app.close()
         server.stop()

@@ -259,4 +259,13 @@ def merged_world_mesh(scene: Scene, groups: set[str] | None = None) -> tuple[Mes
     return (merge(*meshes) if meshes else Mesh(np.zeros((0, 3)), np.zeros((0, 3), int))), cols
 
 
-__all__ = ["Node", "Scene", "compose", "posed_world", "skeleton_segments", "parse_color", "parse_transparency", "merged_world_mesh"]
+__all__ = [
+    "Node",
+    "Scene",
+    "compose",
+    "posed_world",
+    "skeleton_segments",
+    "parse_color",
+    "parse_transparency",
+    "merged_world_mesh",
+]

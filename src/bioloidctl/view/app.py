@@ -7,15 +7,14 @@ from __future__ import annotations
 
 import threading
 import time
-from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-from ..ax12 import DEG_PER_UNIT, deg_from_position, position_from_deg
+from ..ax12 import deg_from_position, position_from_deg
 from ..errors import BioloidError
 from ..kinematics.transforms import invert
-from ..scene.compose import REPORT_FRAMES, Scene, compose, posed_world, skeleton_segments
+from ..scene.compose import Scene, compose, posed_world, skeleton_segments
 from .session import MotionEditor, PoseSession, ServoLink
 
 MM = 0.001  # the scene is in metres
@@ -46,7 +45,7 @@ def _matrix(wxyz, position_m) -> np.ndarray:
 
 
 def _rgb(c) -> tuple[int, int, int]:
-    return tuple(int(round(255 * v)) for v in c)  # type: ignore[return-value]
+    return tuple(round(255 * v) for v in c)  # type: ignore[return-value]
 
 
 class ViewerApp:
@@ -75,6 +74,7 @@ class ViewerApp:
         self._baud = baud
         self._playing = False
         self._teach = False
+        self._closed = False
         self.parts_dir = parts_dir
         server.scene.set_up_direction("+z")
         cam = server.initial_camera
@@ -126,9 +126,7 @@ class ViewerApp:
             h = sc.add_transform_controls(
                 f"/handles/{frame}", scale=0.07, disable_rotations=not with_rot, depth_test=False, line_width=3.0
             )
-            h.on_drag_start(lambda _e, f=frame: self._drag_start(f))
-            h.on_update(lambda e, f=frame: self._drag(f, e.target))
-            h.on_drag_end(lambda _e, f=frame: self._drag_end(f))
+            h.on_update(lambda e, f=frame: self._handle_event(f, e))
             self.handles[frame] = h
 
     def T_view_world(self) -> np.ndarray:
@@ -176,7 +174,8 @@ class ViewerApp:
     def _build_gui(self, port: str | None) -> None:
         gui = self.server.gui
         s = self.s
-        self.status = gui.add_markdown("**bioloidctl view** — " + s.robot.name)
+        gui.add_markdown("**bioloidctl view** — " + s.robot.name)
+        self.status = gui.add_markdown("")
         self.readout = gui.add_markdown("")
         tabs = gui.add_tab_group()
         # pose
@@ -186,7 +185,9 @@ class ViewerApp:
             row = gui.add_button_group("Pose", ("init", "zero"))
             row.on_click(lambda e: self._apply(self.s.named(e.target.value)))
             mir = gui.add_button_group("Mirror", ("R→L", "L→R", "swap"))
-            mir.on_click(lambda e: self._apply(self.s.mirror({"R→L": "r2l", "L→R": "l2r", "swap": "swap"}[e.target.value])))
+            mir.on_click(
+                lambda e: self._apply(self.s.mirror({"R→L": "r2l", "L→R": "l2r", "swap": "swap"}[e.target.value]))
+            )
             self.sliders: dict[int, Any] = {}
             with gui.add_folder("Joints"):
                 for j, mid in enumerate(s.ids):
@@ -200,7 +201,9 @@ class ViewerApp:
         with tabs.add_tab("IK"):
             self.show_handles = gui.add_checkbox("Foot and hand handles", True)
             self.show_handles.on_update(lambda _e: self._handles_visible())
-            frames = tuple(f for f in ("r_foot", "l_foot", "r_ankle", "l_ankle", "r_hand", "l_hand") if f in s.tree.frames)
+            frames = tuple(
+                f for f in ("r_foot", "l_foot", "r_ankle", "l_ankle", "r_hand", "l_hand") if f in s.tree.frames
+            )
             self.ik_frame = gui.add_dropdown("Frame", frames or ("r_foot",))
             self.ik_ref = gui.add_text("Relative to", "")
             self.ik_pos = gui.add_vector3("Position (mm)", (0.0, 0.0, 0.0), step=0.1)
@@ -277,7 +280,7 @@ class ViewerApp:
         if self._sync:
             return
         v = float(self.sliders[mid].value)
-        out = self.s.set_units({mid: int(round(v))}) if self._in_units() else self.s.set_angles({mid: v})
+        out = self.s.set_units({mid: round(v)}) if self._in_units() else self.s.set_angles({mid: v})
         self._apply(out)
 
     def _in_units(self) -> bool:
@@ -317,7 +320,7 @@ class ViewerApp:
         for name, fr in r["frames"].items():
             p, a = fr["position_mm"], fr["pry_deg"]
             lines.append(
-                f"| {name} | {fr['relative_to']} | {p[0]:.1f} | {p[1]:.1f} | {p[2]:.1f} | {a[0]:.1f} | {a[1]:.1f} | {a[2]:.1f} |"
+                f"| {name} | {fr['relative_to']} | " + " | ".join(f"{v:.1f}" for v in (*p, *a)) + " |"
             )
         if "com_mm" in r:
             c = r["com_mm"]
@@ -332,6 +335,14 @@ class ViewerApp:
         self.readout.content = "\n".join(lines)
 
     # handles
+    def _handle_event(self, frame: str, e) -> None:
+        phase = getattr(e, "phase", "update")
+        if phase == "start":
+            self._drag_start(frame)
+        self._drag(frame, e.target)
+        if phase == "end":
+            self._drag_end(frame)
+
     def _drag_start(self, frame: str) -> None:
         self._dragging = frame
         self._frozen_view = self.T_view_world()
@@ -420,7 +431,7 @@ class ViewerApp:
         if n is None:
             return
         try:
-            self.editor.select(n, bool(self.follow.value))
+            self.editor.select(n, bool(self.follow.value), start_deg=self.s.q)
         except BioloidError as exc:
             self.say(str(exc))
             return
@@ -470,7 +481,10 @@ class ViewerApp:
             return
         self._playing = not self._playing
         if self._playing and float(self.scrub.value) >= self.editor.duration_s - 1e-6:
+            # from the start again, the first move from the pose shown now (as on the robot)
+            self.editor.select(self.editor.page_no, start_deg=self.s.q)
             self._sync = True
+            self.scrub.max = max(self.editor.duration_s, 0.01)
             self.scrub.value = 0.0
             self._sync = False
         self._play_t0 = time.monotonic() - float(self.scrub.value)
@@ -646,9 +660,17 @@ class ViewerApp:
             h.visible = on
 
     # the clock: playback and teach mode
+    def close(self) -> None:
+        """Stop the clock and let go of the bus (the server is the caller's to stop)."""
+        self._closed = True
+        self._ticker.join(timeout=2)
+        if self.link is not None:
+            self.link.close()
+            self.link = None
+
     def _tick(self) -> None:
         last_bus = 0.0
-        while True:
+        while not self._closed:
             time.sleep(0.04)
             try:
                 if self._playing and self.editor is not None:
@@ -695,4 +717,4 @@ def serve(
     return server, app
 
 
-__all__ = ["ViewerApp", "serve", "DEG_PER_UNIT", "REPORT_FRAMES", "Path"]
+__all__ = ["ViewerApp", "serve", "CAMERA"]

@@ -233,16 +233,25 @@ class MotionEditor:
                 out.append((p.number, p.name.strip(), len(p.steps)))
         return out
 
-    def select(self, number: int, follow: bool | None = None) -> None:
+    def select(self, number: int, follow: bool | None = None, start_deg: Array | None = None) -> None:
+        """Play ``number`` (and its links when ``follow``); the first move starts from the pose
+        ``start_deg`` ``(n,)`` as on the robot (from the first step itself when not given)."""
         from ..motion import playback
+        from ..motion.play import start_row
 
         if follow is not None:
             self.follow = follow
         self.page(number)  # exists
         self.page_no = number
+        if start_deg is not None:
+            self.start_deg = np.asarray(start_deg, dtype=np.float64).copy()
         m = self._current_motion()
         pages, _loops = playback.sequence(m, number, self.follow)
-        segs = playback.schedule(pages)
+        start = None
+        if getattr(self, "start_deg", None) is not None and pages and pages[0].steps:
+            present = {m_: int(p) for m_, p in zip(self.ids, position_from_deg(self.start_deg))}
+            start = start_row(present, np.asarray(pages[0].steps[0].positions, dtype=np.float64))
+        segs = playback.schedule(pages, start=start)
         t, pos, _pg, st = playback.sample(segs, self.RATE_HZ)
         self.times, self.q, self.steps = t, playback.model_angles(self.ids, pos), st
         self._segs = segs
@@ -353,7 +362,8 @@ class ServoLink:
         self.sent: dict[int, int] = {}
         self.last_error = ""
         self.last_send = 0.0
-        self.sends = 0
+        self.sends = 0  # guarded moves sent
+        self.attempts = 0  # moves tried (refused ones too)
         self._pending: dict[int, float] | None = None
         self._wake = threading.Event()
         self._stop = False
@@ -393,6 +403,7 @@ class ServoLink:
         """One guarded move of the ids whose goal changed; returns the error, if any."""
         from ..servo.pose import checked_goals, safe_move
 
+        self.attempts += 1
         try:
             goals = checked_goals(q, self.limits)
             goals = {i: g for i, g in goals.items() if self.sent.get(i) != g}
