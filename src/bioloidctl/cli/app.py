@@ -9,6 +9,7 @@ import typer
 from .. import __version__
 from .com import com_command
 from .convert import convert_command
+from .fast import COMMANDS, ROOT_HELP
 from .fk import fk_command
 from .ik import ik_command
 from .info import info_command, validate_command
@@ -20,9 +21,11 @@ from .view import view_command
 from .walk import walk_command
 from .workspace import workspace_command
 
+_HELP = dict(COMMANDS)
+
 app = typer.Typer(
     name="bioloidctl",
-    help="Models, kinematics, workspaces, 3-D conversion, motions and servos of the Bioloid Premium type A.",
+    help=ROOT_HELP,
     add_completion=False,
     no_args_is_help=True,
     pretty_exceptions_enable=False,
@@ -45,20 +48,23 @@ def _root(
     """Models, kinematics, workspaces, 3-D conversion, motions and servos of the Bioloid Premium type A."""
 
 
-app.command("info")(info_command)
-app.command("validate")(validate_command)
-app.command("fk")(fk_command)
-app.command("ik")(ik_command)
-app.command("rpy")(rpy_command)
-app.command("com")(com_command)
-app.command("convert")(convert_command)
-app.command("workspace")(workspace_command)
-app.command("walk")(walk_command)
-app.command("view")(view_command)
-app.add_typer(servo_app, name="servo")
-app.add_typer(motion_app, name="motion")
-app.add_typer(sim_app, name="sim")
+app.command("info", short_help=_HELP["info"])(info_command)
+app.command("validate", short_help=_HELP["validate"])(validate_command)
+app.command("fk", short_help=_HELP["fk"])(fk_command)
+app.command("ik", short_help=_HELP["ik"])(ik_command)
+app.command("rpy", short_help=_HELP["rpy"])(rpy_command)
+app.command("com", short_help=_HELP["com"])(com_command)
+app.command("convert", short_help=_HELP["convert"])(convert_command)
+app.command("workspace", short_help=_HELP["workspace"])(workspace_command)
+app.command("walk", short_help=_HELP["walk"])(walk_command)
+app.command("view", short_help=_HELP["view"])(view_command)
+app.add_typer(servo_app, name="servo", short_help=_HELP["servo"])
+app.add_typer(motion_app, name="motion", short_help=_HELP["motion"])
+app.add_typer(sim_app, name="sim", short_help=_HELP["sim"])
 
 
 def main() -> None:
-    app()
+    """The entry point (the start-up fast path first: :mod:`.fast`)."""
+    from .fast import main as fast_main
+
+    fast_main()

@@ -2,9 +2,7 @@
 
 from __future__ import annotations
 
-import csv
 import functools
-import io
 import json
 import math
 import os
@@ -14,11 +12,11 @@ from collections.abc import Callable, Iterable, Iterator
 from enum import Enum
 from typing import Any, TypeVar
 
-import numpy as np
 import typer
 from rich.console import Console
 
 from ..errors import BioloidError, InputError, UsageError
+from .plain import clean, parse_id_values, parse_list  # noqa: F401  (re-exported)
 
 F = TypeVar("F", bound=Callable[..., Any])
 
@@ -110,36 +108,6 @@ def parse_numbers(text: str, what: str, counts: Iterable[int] | None = None) -> 
     return vals
 
 
-def parse_id_values(text: str, what: str) -> dict[int, float]:
-    """``"1=-45,8=45"`` → ``{1: -45.0, 8: 45.0}``."""
-    out: dict[int, float] = {}
-    for item in [s for s in re.split(r"[,\s]+", text.strip()) if s]:
-        if "=" not in item:
-            raise UsageError(f"{item!r} is not ID=VALUE", where=what)
-        k, v = item.split("=", 1)
-        try:
-            mid = int(k)
-        except ValueError:
-            raise UsageError(f"{k!r} is not a motor id", where=what) from None
-        try:
-            val = float(v)
-        except ValueError:
-            raise UsageError(f"{v!r} (id {mid}) is not a number", where=what) from None
-        if not math.isfinite(val):
-            raise UsageError(f"{v!r} (id {mid}) is not finite", where=what)
-        if mid in out:
-            raise UsageError(f"id {mid} is given twice", where=what)
-        out[mid] = val
-    return out
-
-
-def parse_list(text: str | None) -> list[str] | None:
-    if text is None:
-        return None
-    items = [s.strip() for s in text.split(",") if s.strip()]
-    return items or None
-
-
 def read_lines(source: str, binary: bool = False) -> Iterator[tuple[int, Any]]:
     """``(line number, text)`` of non-blank lines of a file or ``-`` (stdin); ``binary``: the
     lines as bytes (for the chunked JSON readers, which decode them themselves)."""
@@ -174,25 +142,6 @@ def parse_json_line(line: str, where: str) -> Any:
 # --- rendering ---------------------------------------------------------------------------------
 
 
-def clean(x: Any, digits: int = 15) -> Any:
-    """Numbers rounded to ``digits`` decimals (no −0.0), numpy converted to Python, recursively.
-
-    15 decimals keep full precision for values near 1 and drop noise such as 1e-17.
-    """
-    if isinstance(x, dict):
-        return {k: clean(v, digits) for k, v in x.items()}
-    if isinstance(x, (list, tuple)):
-        return [clean(v, digits) for v in x]
-    if isinstance(x, np.ndarray):
-        return clean(x.tolist(), digits)
-    if isinstance(x, (float, np.floating)):
-        v = round(float(x), digits)
-        return 0.0 if v == 0 else v
-    if isinstance(x, np.integer):
-        return int(x)
-    return x
-
-
 def emit_json(obj: Any) -> None:
     sys.stdout.write(json.dumps(clean(obj), ensure_ascii=False) + "\n")
 
@@ -204,20 +153,9 @@ def emit_jsonl(objs: Iterable[Any]) -> None:
 
 
 def emit_csv(header: list[str], rows: Iterable[list[Any]], with_header: bool = True) -> None:
-    buf = io.StringIO()
-    w = csv.writer(buf, lineterminator="\n")
-    if with_header:
-        w.writerow(header)
-    for r in rows:
-        w.writerow([_csv_cell(v) for v in r])
-    sys.stdout.write(buf.getvalue())
+    from .fast import csv_text
 
-
-def _csv_cell(v: Any) -> Any:
-    if isinstance(v, (float, np.floating)):
-        c = clean(v)
-        return repr(c)
-    return v
+    sys.stdout.write(csv_text(header, list(rows), with_header))
 
 
 def default_format() -> Format:

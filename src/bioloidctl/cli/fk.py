@@ -12,6 +12,7 @@ from rich.table import Table
 from .. import kinematics
 from ..errors import JointLimitError, UsageError
 from ..model import pose as posemod
+from . import fast
 from . import options as opt
 from .common import (
     Format,
@@ -25,15 +26,8 @@ from .common import (
     warn,
 )
 
-CSV_HEADER = ["pose", "frame", "relative_to", "x_mm", "y_mm", "z_mm", "pitch_deg", "roll_deg", "yaw_deg"] + [
-    f"r{i}{j}" for i in range(1, 4) for j in range(1, 4)
-]
-
-
-def frame_record(ref: str, T: np.ndarray) -> dict[str, Any]:
-    """The JSON object of one frame pose ``T`` (4×4) relative to ``ref``."""
-    pry = np.degrees(kinematics.matrix_to_pry(T))
-    return {"relative_to": ref, "position_mm": T[:3, 3], "pry_deg": pry, "matrix": T}
+CSV_HEADER = fast.CSV_HEADER
+frame_record = fast.frame_record
 
 
 @handle_errors
@@ -84,16 +78,7 @@ def fk_command(
             raise JointLimitError(f"{labels[v.index]}: {v.message()}{more}")
         for v in violations:
             warn(f"{labels[v.index]}: {v.message()}")
-    names = parse_list(frames)
-    result = kinematics.fk(robot, q, names, relative_to)
-    order = list(result)
-    ids = robot.motor_ids
-
-    def record(i: int) -> dict[str, Any]:
-        return {
-            "frames": {n: frame_record(result[n][0], result[n][1][i]) for n in order},
-            "angles_deg": {str(m): float(q[i, j]) for j, m in enumerate(ids)},
-        }
+    order, result, record = fast.fk_records(robot, q, parse_list(frames), relative_to)
 
     if fmt is Format.json:
         if batch:
@@ -103,13 +88,7 @@ def fk_command(
     elif fmt is Format.jsonl:
         emit_jsonl(record(i) for i in range(len(q)))
     elif fmt is Format.csv:
-        rows = []
-        for i in range(len(q)):
-            for n in order:
-                ref, T = result[n][0], result[n][1][i]
-                pry = np.degrees(kinematics.matrix_to_pry(T))
-                rows.append([i, n, ref, *T[:3, 3], *pry, *T[:3, :3].reshape(9)])
-        emit_csv(CSV_HEADER, rows)
+        emit_csv(CSV_HEADER, fast.csv_rows(q, order, result))
     else:
         table = Table(show_edge=False, header_style="bold")
         cols = (["pose"] if batch else []) + ["frame", "rel. to", "x mm", "y mm", "z mm", "pitch°", "roll°", "yaw°"]
@@ -182,8 +161,28 @@ def _stream(
             }
 
         parts: list[bytes] = []
-        if fmt is Format.jsonl and not ch.errors:  # the common case, one comprehension
-            parts = [S.dumps(record(r)) + b"\n" for r in ch.rows]
+        if fmt is Format.jsonl and not ch.errors:  # the common case: records built and encoded per chunk
+            if parser.last_dicts is not None and parser.last_exact:
+                angles = S.row_texts_of_dicts(parser.last_dicts)  # the input's own numbers, exactly
+            else:
+                angles = S.row_texts_of_dicts([dict(zip(ids, row)) for row in qt])
+            tmpl = (
+                b'{"frames":{'
+                + b",".join(
+                    S.dumps(n)
+                    + b':{"relative_to":'
+                    + S.dumps(ref)
+                    + b',"position_mm":[%s],"pry_deg":[%s],"matrix":[[%s]]}'
+                    for n, (ref, _T, _P, _R) in items
+                )
+                .replace(b"%", b"%%")
+                .replace(b"%%s", b"%s")
+                + b'},"angles_deg":{%s}}\n'
+            )
+            cols = []
+            for _n, (_ref, T, P, R) in items:
+                cols += [S.row_texts(P), S.row_texts(R), S.row_texts(T)]
+            parts = [b"".join([tmpl % row for row in zip(*cols, angles)])]
             first = False
             S.write(parts)
             seen += len(ch.rows)

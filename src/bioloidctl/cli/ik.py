@@ -18,6 +18,7 @@ from ..model import pose as posemod
 from . import options as opt
 from .common import (
     Format,
+    clean,
     default_format,
     emit_csv,
     emit_json,
@@ -168,14 +169,16 @@ def _solve(plan, targets, labels, bad, q_seed, leg, all_solutions) -> tuple[list
 def _stream(plan, source: str, q_seed, leg: bool, all_solutions: bool, fmt: Format) -> None:
     """A JSON Lines batch of targets, 8192 lines at a time (:mod:`.stream`): flat memory, input
     order; a bad line is an ``{"error": …}`` record in its place, exit 1 at the end."""
-    import json
-
+    from ..kinematics.targets import TargetBatch, record_targets
     from . import stream as S
     from .common import clean
 
     def parse_one(obj, where):
         T, has_rot, ref = record_target(obj, plan.frame, where)
         return (T, has_rot, ref or plan.relative_to)
+
+    parse_one.many = lambda objs: record_targets(objs, plan.frame)  # type: ignore[attr-defined]
+    fast = fmt is Format.jsonl and not all_solutions and plan.solver == "closed" and leg and S.WHOLE_CHUNKS
 
     all_errors: list[str] = []
     seen = 0
@@ -185,6 +188,14 @@ def _stream(plan, source: str, q_seed, leg: bool, all_solutions: bool, fmt: Form
     if fmt is Format.json:
         S.write([b"["])
     for ch in S.chunks(source, parse_one, keep_going=True):
+        if fast and isinstance(ch.values, TargetBatch) and not ch.errors:
+            out = _fast_chunk(plan, ch, q_seed, source)
+            if out is not None:
+                lines, errors = out
+                all_errors += errors
+                seen += len(ch.rows)
+                S.write([lines])
+                continue
         targets, labels, bad = [], [], {}
         for k, row in enumerate(ch.rows):
             where = f"{'stdin' if source == '-' else source}:{ch.linenos[k]}"
@@ -199,11 +210,11 @@ def _stream(plan, source: str, q_seed, leg: bool, all_solutions: bool, fmt: Form
         seen_now = seen
         seen += len(records)
         if fmt is Format.jsonl:
-            S.write([json.dumps(clean(r), ensure_ascii=False).encode() + b"\n" for r in records])
+            S.write([S.dumps(clean(r)) + b"\n" for r in records])
         elif fmt is Format.json:
             parts = []
             for r in records:
-                parts.append((b"" if first else b",") + json.dumps(clean(r), ensure_ascii=False).encode())
+                parts.append((b"" if first else b",") + S.dumps(clean(r)))
                 first = False
             S.write(parts)
         elif fmt is Format.csv:
@@ -222,6 +233,46 @@ def _stream(plan, source: str, q_seed, leg: bool, all_solutions: bool, fmt: Form
         if len(all_errors) > 5:
             err_console.print(f"… {len(all_errors) - 5} more failed lines", markup=False)
         raise typer.Exit(1)
+
+
+def _fast_chunk(plan, ch, q_seed, source: str) -> tuple[bytes, list[str]] | None:
+    """A chunk of leg targets solved and written at once (:meth:`IKPlan.best`); the targets it
+    cannot answer (unreachable, limits) go through :func:`_solve` for their messages. The same
+    records as :func:`_solve`; ``None`` when the reference frame is not usable (the slow path
+    then says why)."""
+    from ..ax12 import position_from_deg
+    from . import stream as S
+
+    batch = ch.values
+    ref = batch.ref or plan.relative_to
+    try:
+        Tb = plan.to_base(batch.T, ref, q_seed)
+    except BioloidError:
+        return None
+    q, rmm, rdeg, done = plan.best(Tb, batch.has_rot, q_seed)
+    keys = [str(m) for m in plan.ids]
+    qt = S.tidy(q).tolist()
+    pos = position_from_deg(q).astype(int).tolist()
+    rm, rd = S.tidy(rmm).tolist(), S.tidy(rdeg).tolist()
+    recs: list[dict[str, Any]] = [
+        {
+            "angles_deg": dict(zip(keys, a)),
+            "positions": dict(zip(keys, p)),
+            "residual_mm": m,
+            "residual_deg": d,
+            "solver": "closed",
+        }
+        for a, p, m, d in zip(qt, pos, rm, rd)
+    ]
+    errors: list[str] = []
+    if not done.all():
+        idx = [int(i) for i in np.nonzero(~done)[0]]
+        base = "stdin" if source == "-" else source
+        labels = [f"{base}:{ch.linenos[i]}" for i in idx]
+        slow, errors = _solve(plan, [batch[i] for i in idx], labels, {}, q_seed, True, False)
+        for i, r in zip(idx, slow):
+            recs[i] = clean(r)
+    return S.dumps_lines(recs, next(iter(recs[0]))) if recs else b"", errors
 
 
 def _render(records, labels, ids, fmt, batch, all_solutions, errors, header: bool = True, offset: int = 0) -> None:

@@ -15,6 +15,7 @@ JSON is parsed and written with ``orjson`` when it is installed (the stdlib othe
 from __future__ import annotations
 
 import json
+import os
 import sys
 from collections.abc import Iterator
 from dataclasses import dataclass, field
@@ -24,6 +25,10 @@ import numpy as np
 
 from ..errors import BioloidError, InputError
 from ..model.robot import Robot
+from .plain import NOISE
+
+#: BIOLOIDCTL_NO_FAST=1 turns the whole-chunk decoders off (every line one by one; for tests)
+WHOLE_CHUNKS = not os.environ.get("BIOLOIDCTL_NO_FAST")
 
 CHUNK = 8192
 #: an angle beyond this is not a joint angle (and would make the kinematics meaningless)
@@ -61,8 +66,10 @@ def _np_default(o: Any) -> Any:
 
 
 def tidy(a: np.ndarray, digits: int = 15) -> np.ndarray:
-    """Rounded to ``digits`` decimals with no −0.0 (as :func:`~bioloidctl.cli.common.clean`)."""
-    out = np.round(a, digits)
+    """As :func:`~bioloidctl.cli.plain.clean`: noise below :data:`NOISE` rounded to ``digits``
+    decimals (1.2e-17 → 0), no −0.0, every other value exactly as computed."""
+    a = np.asarray(a, dtype=np.float64)
+    out = np.where(np.abs(a) < NOISE, np.round(a, digits), a)
     out += 0.0
     return out
 
@@ -115,6 +122,22 @@ def chunks(source: str, parse_one, keep_going: bool, size: int = CHUNK) -> Itera
         yield _chunk(batch, where_base, parse_one, keep_going)
 
 
+class Labels:
+    """``"<source>:<line>"`` of a chunk's lines, made when asked for (most never are)."""
+
+    def __init__(self, base: str, linenos: list[int]) -> None:
+        self.base, self.linenos = base, linenos
+
+    def __getitem__(self, i: int) -> str:
+        return f"{self.base}:{self.linenos[i]}"
+
+    def __len__(self) -> int:
+        return len(self.linenos)
+
+    def __iter__(self):
+        return (f"{self.base}:{n}" for n in self.linenos)
+
+
 def _chunk(batch: list[tuple[int, bytes]], where_base: str, parse_one, keep_going: bool) -> Chunk:
     ch = Chunk(keep_going=keep_going)
     try:
@@ -123,6 +146,15 @@ def _chunk(batch: list[tuple[int, bytes]], where_base: str, parse_one, keep_goin
             raise ValueError
     except (DecodeError, ValueError, RecursionError):
         objs = None
+    many = getattr(parse_one, "many", None) if WHOLE_CHUNKS else None
+    if objs is not None and many is not None:
+        values = many(objs)  # the whole chunk at once when every line is the common form
+        if values is not None:
+            ch.values = values
+            ch.linenos = [n for n, _ in batch]
+            ch.rows = list(range(len(batch)))
+            ch.labels = Labels(where_base, ch.linenos)  # type: ignore[assignment]
+            return ch
     for k, (lineno, line) in enumerate(batch):
         where = f"{where_base}:{lineno}"
         try:
@@ -155,6 +187,34 @@ class PoseParser:
         self.keys = [str(m) for m in robot.motor_ids]
         self.zero = [0.0] * self.n
         self._slow = posemod.from_record
+        #: the input ``angles_deg`` objects of the last chunk :meth:`many` took (None otherwise)
+        self.last_dicts: list[dict] | None = None
+        self.last_exact = False  # whether those hold exactly the chunk's angles (floats, tidy)
+
+    def many(self, objs: list[Any]) -> np.ndarray | None:
+        """A chunk of ``{"angles_deg": {every id, in order}}`` lines as ``(N, n)`` degrees, or
+        ``None`` when any line is another form (then each goes through :meth:`__call__`)."""
+        import itertools
+        from operator import itemgetter
+
+        self.last_dicts = None
+        if not all(map(dict.__instancecheck__, objs)):
+            return None
+        forms = set(map(frozenset, objs))  # the key sets of the lines (a handful at most)
+        if not all("angles_deg" in f and "positions" not in f and "pose" not in f for f in forms):
+            return None
+        A = list(map(itemgetter("angles_deg"), objs))
+        if not all(map(dict.__instancecheck__, A)) or not all(map(self.keys.__eq__, map(list, A))):
+            return None
+        rows = list(map(list, map(dict.values, A)))
+        types = set(map(type, itertools.chain.from_iterable(rows)))
+        if not types <= {float, int}:
+            return None
+        q = np.array(rows, dtype=np.float64).reshape(len(rows), self.n)
+        self.last_dicts = A  # type: ignore[assignment]
+        # the input's numbers are what would be written: floats, tidy already, no −0.0
+        self.last_exact = types == {float} and bool((tidy(q) == q).all()) and not np.signbit(q[q == 0]).any()
+        return q
 
     def __call__(self, obj: Any, where: str) -> list[float] | np.ndarray:
         if type(obj) is dict:
@@ -189,7 +249,7 @@ class PoseParser:
     def stack(self, ch: Chunk) -> np.ndarray:
         """The chunk's rows as ``(m, n)`` degrees; a value beyond ±360° (or not finite) ends the
         chunk there (``stop``) or, with ``keep_going``, turns its line into an error."""
-        if not ch.values:
+        if len(ch.values) == 0:
             return np.zeros((0, self.n))
         q = np.asarray(ch.values, dtype=np.float64).reshape(len(ch.values), self.n)
         bad = ~(np.abs(q) <= MAX_ABS_DEG).all(axis=1)
@@ -211,6 +271,7 @@ class PoseParser:
         idx = np.cumsum(keep) - 1
         ch.rows = [int(idx[r]) if r >= 0 else -1 for r in ch.rows]
         ch.labels = [lab for lab, kp in zip(ch.labels, keep) if kp]
+        self.last_dicts = None  # rows were dropped: the dicts no longer line up
         return q[keep]
 
 
@@ -235,6 +296,37 @@ class LimitWarnings:
             self.warn(f"… {self.count - self.SHOWN} more joint values beyond the limits ({self.count} in all)")
 
 
+def row_texts(a: np.ndarray) -> list[bytes]:
+    """The JSON text of each row of ``a`` ``(N, …)`` without its outer brackets, from one encoder
+    call: ``[[1.0,2.0],[3.0,4.0]]`` → ``[b"1.0,2.0", b"3.0,4.0"]`` (a 3-D array's rows keep
+    their inner ``],[``)."""
+    if len(a) == 0:
+        return []
+    d = a.ndim
+    text = dumps(np.ascontiguousarray(a))[d:-d]
+    return text.split(b"]" * (d - 1) + b"," + b"[" * (d - 1))
+
+
+def row_texts_of_dicts(dicts: list[dict]) -> list[bytes]:
+    """The JSON text of each flat ``{key: number}`` dict without its braces, from one call."""
+    if not dicts:
+        return []
+    return dumps(dicts)[2:-2].split(b"},{")
+
+
+def dumps_lines(records: list[dict], first_key: str) -> bytes:
+    """JSON Lines of ``records`` (dicts whose first key is ``first_key``) in one encoder call:
+    the same bytes as one :func:`dumps` a record, joined by newlines."""
+    if not records:
+        return b""
+    body = dumps(records)[1:-1]
+    sep = b',{"' + first_key.encode() + b'":'
+    out = body.replace(b"}" + sep, b"}\n" + sep[1:])
+    if out.count(b"\n") != len(records) - 1:  # the key text inside a value: do it one by one
+        return b"".join(dumps(r) + b"\n" for r in records)
+    return out + b"\n"
+
+
 def error_record(msg: str, lineno: int) -> bytes:
     return dumps({"error": msg, "line": lineno}) + b"\n"
 
@@ -245,4 +337,16 @@ def write(parts: list[bytes]) -> None:
     out.flush()
 
 
-__all__ = ["CHUNK", "Chunk", "LimitWarnings", "PoseParser", "chunks", "dumps", "error_record", "loads", "tidy", "write"]
+__all__ = [
+    "CHUNK",
+    "Chunk",
+    "LimitWarnings",
+    "PoseParser",
+    "chunks",
+    "dumps",
+    "dumps_lines",
+    "error_record",
+    "loads",
+    "tidy",
+    "write",
+]

@@ -169,10 +169,12 @@ class IKPlan:
             return self._closed(T, has_rot, seed, lim)
         return self._numeric(T, has_rot, np.asarray(q_seed_deg, dtype=np.float64), lim)
 
-    def _closed(self, T: Array, has_rot: Array, seed: Array, lim: Array) -> list[Outcome]:
+    def _closed_arrays(self, T: Array, seed: Array, lim: Array):
+        """Every closed-form branch of ``T (N, 4, 4)``: the solutions, angles ``(N, K, k)`` deg,
+        position and rotation errors ``(N, K)``, exactness, limit excess ``(N, K, k)``, in-limit
+        mask and distance to the seed ``(N, K)``."""
         assert self.limb is not None
         side = self.limb[0]
-        N = T.shape[0]
         if self.arm:
             sols = cf.arm_ik(T[:, :3, 3], side, np.radians(seed))
             Tc = cf.arm_fk(np.nan_to_num(sols.q), side)
@@ -190,6 +192,30 @@ class IKPlan:
         over = np.maximum(qd - hi - LIMIT_TOL_DEG, lo - qd - LIMIT_TOL_DEG)  # (N, K, k) > 0 beyond
         in_lim = exact & ~(over > 0).any(axis=-1)
         dist = np.sqrt(((qd - seed) ** 2).sum(axis=-1))  # not wrapped: a servo cannot cross its dead zone
+        return sols, qd, pos_err, rot_err, exact, over, in_lim, dist, hi, lo, Tc
+
+    def best(self, T: Array, has_rot: Array, q_seed_deg: Array) -> tuple[Array, Array, Array, Array]:
+        """The best in-limit branch of each target at once (no per-target Python): angles
+        ``(N, k)`` deg, residual mm and deg ``(N,)``, and ``done (N,)`` — False where
+        :meth:`solve` must say what is wrong (unreachable, limits, an arm's orientation). For the
+        closed forms; the same numbers as ``solve(…)[i].solutions[0]`` where ``done``."""
+        ids_all = self.robot.motor_ids
+        cols = [ids_all.index(m) for m in self.ids]
+        lim = self.robot.limits_deg()[cols]
+        seed = np.asarray(q_seed_deg, dtype=np.float64)[cols]
+        _sols, qd, pos_err, rot_err, _exact, _over, in_lim, dist, _hi, _lo, _Tc = self._closed_arrays(T, seed, lim)
+        ok = in_lim.copy()
+        if self.arm:
+            ok &= ~np.asarray(has_rot, bool)[:, None] | (rot_err < 1e-6)
+        done = ok.any(axis=1)
+        k = np.argmin(np.where(ok, dist, np.inf), axis=1)  # argsort's first: the smallest, first of ties
+        r = np.arange(len(k))
+        res_deg = np.where(np.asarray(has_rot, bool), rot_err[r, k], 0.0)
+        return qd[r, k], pos_err[r, k], res_deg, done
+
+    def _closed(self, T: Array, has_rot: Array, seed: Array, lim: Array) -> list[Outcome]:
+        N = T.shape[0]
+        sols, qd, pos_err, rot_err, exact, over, in_lim, dist, hi, lo, Tc = self._closed_arrays(T, seed, lim)
         out: list[Outcome] = []
         for i in range(N):
             o = Outcome(self.ids)

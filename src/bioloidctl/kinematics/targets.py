@@ -75,3 +75,75 @@ def record_target(obj: Any, frame: str, where: str) -> tuple[Array, bool, str | 
     T, has_rot = target(obj.get("position_mm"), obj.get("pry_deg"), obj.get("matrix"), where)
     ref = obj.get("relative_to")
     return T, has_rot, ref if isinstance(ref, str) else None
+
+
+class TargetBatch:
+    """Targets of a batch decoded at once: ``T (N, 4, 4)`` mm, ``has_rot (N,)``, one reference
+    frame (or None: the chain's own). Indexable as :func:`record_target`'s tuples."""
+
+    def __init__(self, T: Array, has_rot: Array, ref: str | None) -> None:
+        self.T, self.has_rot, self.ref = T, has_rot, ref
+
+    def __len__(self) -> int:
+        return len(self.T)
+
+    def __getitem__(self, i: int) -> tuple[Array, bool, str | None]:
+        return self.T[i], bool(self.has_rot[i]), self.ref
+
+
+def record_targets(objs: list[Any], frame: str) -> TargetBatch | None:
+    """Many JSON targets at once when every one is the common form — an fk record (or a frame
+    object) with a 4×4 ``matrix`` of numbers, a proper rotation, and the same ``relative_to`` —
+    else ``None`` (then :func:`record_target` takes them one by one and says what is wrong)."""
+    import itertools
+
+    F = []
+    for o in objs:
+        if type(o) is not dict:
+            return None
+        f = o.get("frames")
+        if f is not None:
+            if type(f) is not dict:
+                return None
+            o = f.get(frame)
+            if type(o) is not dict:
+                return None
+        F.append(o)
+    refs = {o.get("relative_to") for o in F}
+    if len(refs) != 1:
+        return None
+    ref = refs.pop()
+    try:
+        M = [o["matrix"] for o in F]
+        P = [o["position_mm"] for o in F] if all(["position_mm" in o for o in F]) else None
+    except KeyError:
+        return None
+    if P is None and any(["position_mm" in o for o in F]):
+        return None
+    flat = (
+        itertools.chain.from_iterable(itertools.chain.from_iterable(M))
+        if all([type(m) is list and all([type(r) is list for r in m]) for m in M])
+        else None
+    )
+    if flat is None or not set(map(type, flat)) <= {float, int}:
+        return None
+    try:
+        T = np.array(M, dtype=np.float64)
+    except ValueError:
+        return None
+    if T.shape != (len(F), 4, 4):
+        return None
+    if P is not None:
+        if not set(map(type, itertools.chain.from_iterable(P))) <= {float, int}:
+            return None
+        try:
+            p = np.array(P, dtype=np.float64)
+        except ValueError:
+            return None
+        if p.shape != (len(F), 3):
+            return None
+        T[:, :3, 3] = p
+    T[:, 3] = (0.0, 0.0, 0.0, 1.0)
+    if not np.isfinite(T).all() or not is_rotation(T[:, :3, :3], 1e-6).all():
+        return None
+    return TargetBatch(T, np.ones(len(F), bool), ref if isinstance(ref, str) else None)

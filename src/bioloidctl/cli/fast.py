@@ -1,0 +1,248 @@
+"""The entry point, and the start-up fast path.
+
+Importing typer, rich and every command module costs ~0.3 s, twice ``import numpy``. A shell
+pipeline pays that per process, so the calls that need none of it are served here without it:
+
+* ``bioloidctl``, ``--help``, ``-h``: the root help from :data:`COMMANDS` (typer's app is built from
+  the same table, and a test checks that they agree);
+* ``--version``;
+* ``fk`` with a single pose (``--pose``, ``--angles``, ``--positions``, ``--frames``,
+  ``--relative-to``, ``--model``, ``--limits``, ``--strict``) to JSON, JSON Lines or CSV — numpy and
+  the model only, through the same functions as the typer command (:func:`fk_records`), so the
+  bytes are the same.
+
+Anything else — another command or option, a table for a terminal, any error — goes to the typer
+app (:mod:`.app`), which then does all the work: an error message is always the typer path's own.
+``BIOLOIDCTL_NO_FAST=1`` turns the fast path off.
+"""
+
+from __future__ import annotations
+
+import os
+import sys
+from typing import Any
+
+#: every command: (name, one-line help). The typer app registers these names with these helps.
+COMMANDS: tuple[tuple[str, str], ...] = (
+    ("info", "Show a model: motors, limits, mirror pairs, lengths, frames, masses."),
+    ("validate", "Check an .rbt file: every problem with its line."),
+    ("fk", "Forward kinematics: the pose of named frames (position mm, pitch-roll-yaw deg, 4×4)."),
+    ("ik", "Inverse kinematics: joint angles that put a frame at a target (closed form or numeric)."),
+    ("rpy", "Pitch-roll-yaw angles of a rotation, or the rotation of pitch-roll-yaw angles."),
+    ("com", "Centre of mass, feet on the ground, support polygon and static margin."),
+    ("convert", "The posed robot as GLB/glTF, VRML97, PNG, URDF or MuJoCo MJCF."),
+    ("workspace", "Sample a chain within its joint limits: where its end frame reaches."),
+    ("walk", "Generate a walk (ZMP preview control): JSON Lines, .mtn pages, GLB, a report."),
+    ("view", "The robot in the browser: pose editor, IK handles, motions, live servos."),
+    ("servo", "Drive AX-12 servos (Dynamixel Protocol 1.0), or emulate a bus."),
+    ("motion", "RoboPlus .mtn motion files: info, validate, fk, edit, play, export."),
+    ("sim", "Physics simulation (MuJoCo): hold a pose or play a page; does it fall?"),
+)
+ROOT_HELP = "Models, kinematics, workspaces, 3-D conversion, motions and servos of the Bioloid Premium type A."
+
+
+def root_help() -> str:
+    w = max(len(n) for n, _ in COMMANDS)
+    lines = [
+        "Usage: bioloidctl [OPTIONS] COMMAND [ARGS]...",
+        "",
+        ROOT_HELP,
+        "",
+        "Options:",
+        "  --version   Print the version.",
+        "  -h, --help  Show this message and exit.",
+        "",
+        "Commands:",
+    ]
+    lines += [f"  {n.ljust(w)}  {h}" for n, h in COMMANDS]
+    lines += ["", "Every command has --help (bioloidctl fk --help). Also python -m bioloidctl …"]
+    return "\n".join(lines) + "\n"
+
+
+# -- fk ------------------------------------------------------------------------------------------
+_FK_VALUE = {
+    "--pose": "pose",
+    "--angles": "angles",
+    "-a": "angles",
+    "--positions": "positions",
+    "-p": "positions",
+    "--frames": "frames",
+    "-f": "frames",
+    "--relative-to": "relative_to",
+    "-r": "relative_to",
+    "--format": "fmt",
+    "--model": "model",
+    "-m": "model",
+    "--limits": "limits",
+}
+_FK_FLAG = {"--strict": "strict"}
+CSV_HEADER = ["pose", "frame", "relative_to", "x_mm", "y_mm", "z_mm", "pitch_deg", "roll_deg", "yaw_deg"] + [
+    f"r{i}{j}" for i in range(1, 4) for j in range(1, 4)
+]
+
+
+def _parse(args: list[str]) -> dict[str, Any] | None:
+    """``fk`` options → values, or ``None`` for anything this path does not serve."""
+    out: dict[str, Any] = {}
+    i = 0
+    while i < len(args):
+        a = args[i]
+        key, val = (a.split("=", 1) + [None])[:2] if a.startswith("--") and "=" in a else (a, None)
+        if key in _FK_FLAG and val is None:
+            out[_FK_FLAG[key]] = True
+            i += 1
+            continue
+        if key not in _FK_VALUE:
+            return None
+        if val is None:
+            if i + 1 >= len(args):
+                return None
+            val = args[i + 1]
+            i += 1
+        name = _FK_VALUE[key]
+        if name in out:
+            return None  # typer's rule for a repeated option, not ours to guess
+        out[name] = val
+        i += 1
+    return out
+
+
+def frame_record(ref: str, T) -> dict[str, Any]:
+    """The JSON object of one frame pose ``T`` (4×4) relative to ``ref``."""
+    import numpy as np
+
+    from ..kinematics import matrix_to_pry
+
+    return {"relative_to": ref, "position_mm": T[:3, 3], "pry_deg": np.degrees(matrix_to_pry(T)), "matrix": T}
+
+
+def fk_records(robot, q, names: list[str] | None, relative_to: str | None):
+    """``(frame order, fk result, record(i))`` of poses ``q (N, n)``: what ``fk`` writes."""
+    from .. import kinematics
+
+    result = kinematics.fk(robot, q, names, relative_to)
+    order = list(result)
+    ids = robot.motor_ids
+
+    def record(i: int) -> dict[str, Any]:
+        return {
+            "frames": {n: frame_record(result[n][0], result[n][1][i]) for n in order},
+            "angles_deg": {str(m): float(q[i, j]) for j, m in enumerate(ids)},
+        }
+
+    return order, result, record
+
+
+def csv_rows(q, order, result) -> list[list[Any]]:
+    import numpy as np
+
+    from ..kinematics import matrix_to_pry
+
+    rows = []
+    for i in range(len(q)):
+        for n in order:
+            ref, T = result[n][0], result[n][1][i]
+            pry = np.degrees(matrix_to_pry(T))
+            rows.append([i, n, ref, *T[:3, 3], *pry, *T[:3, :3].reshape(9)])
+    return rows
+
+
+def csv_text(header: list[str], rows: list[list[Any]], with_header: bool = True) -> str:
+    import csv
+    import io
+
+    from .plain import clean
+
+    buf = io.StringIO()
+    w = csv.writer(buf, lineterminator="\n")
+    if with_header:
+        w.writerow(header)
+    for r in rows:
+        w.writerow([repr(clean(v)) if _is_float(v) else v for v in r])
+    return buf.getvalue()
+
+
+def _is_float(v: Any) -> bool:
+    return isinstance(v, float) or getattr(getattr(v, "dtype", None), "kind", "") == "f"
+
+
+def _fk(args: list[str]) -> bool:
+    """Serve ``fk`` here if it is a call this path covers; False hands it to typer untouched."""
+    opts = _parse(args)
+    if opts is None or not any(k in opts for k in ("pose", "angles", "positions")):
+        return False
+    fmt = opts.get("fmt")
+    if fmt is None:
+        try:
+            if sys.stdout.isatty():
+                return False  # a table: rich's job
+        except (AttributeError, ValueError):
+            pass
+        fmt = "jsonl"
+    if fmt not in ("json", "jsonl", "csv"):
+        return False
+    import json
+
+    from .. import model as model_pkg
+    from ..errors import BioloidError
+    from ..model import pose as posemod
+    from .plain import clean, parse_id_values, parse_list
+
+    try:
+        warnings: list[str] = []
+        robot = model_pkg.load(opts.get("model"), opts.get("limits"), None, warnings.append)
+        base = posemod.named_pose(robot, opts.get("pose") or "zero")
+        a = parse_id_values(opts["angles"], "--angles") if "angles" in opts else None
+        p = parse_id_values(opts["positions"], "--positions") if "positions" in opts else None
+        q = posemod.with_values(robot, base, a, p)[None]
+        violations = posemod.limit_violations(robot, q)
+        if violations and opts.get("strict"):
+            return False  # the error is the typer path's to say
+        warnings += [f"pose: {v.message()}" for v in violations]
+        order, result, record = fk_records(robot, q, parse_list(opts.get("frames")), opts.get("relative_to"))
+        if fmt == "csv":
+            text = csv_text(CSV_HEADER, csv_rows(q, order, result))
+        else:
+            text = json.dumps(clean(record(0)), ensure_ascii=False) + "\n"
+    except (BioloidError, OSError, ValueError):
+        return False
+    for w in warnings:
+        sys.stderr.write(f"warning: {w}\n")
+    try:
+        sys.stdout.write(text)
+        sys.stdout.flush()
+    except BrokenPipeError:
+        try:
+            devnull = os.open(os.devnull, os.O_WRONLY)
+            os.dup2(devnull, sys.stdout.fileno())
+        except OSError:
+            pass
+    return True
+
+
+def serve_fast(argv: list[str]) -> bool:
+    """Handle ``argv`` here when this module can; ``False``: the typer app must."""
+    if os.environ.get("BIOLOIDCTL_NO_FAST"):
+        return False
+    if not argv or argv in (["--help"], ["-h"]):
+        sys.stdout.write(root_help())
+        return True
+    if argv == ["--version"]:
+        from .. import __version__
+
+        sys.stdout.write(f"{__version__}\n")
+        return True
+    if argv[0] == "fk":
+        return _fk(argv[1:])
+    return False
+
+
+def main() -> None:
+    if serve_fast(sys.argv[1:]):
+        return
+    from .app import app
+
+    app()
+
+
+__all__ = ["COMMANDS", "main", "serve_fast", "fk_records", "frame_record", "root_help"]

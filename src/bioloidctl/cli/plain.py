@@ -1,0 +1,64 @@
+"""CLI helpers with no typer, rich or numpy import: what the fast start-up path (:mod:`.fast`)
+and the typer commands share, so that both produce the same bytes."""
+
+from __future__ import annotations
+
+import math
+import re
+from typing import Any
+
+from ..errors import UsageError
+
+
+def parse_id_values(text: str, what: str) -> dict[int, float]:
+    """``"1=-45,8=45"`` → ``{1: -45.0, 8: 45.0}``."""
+    out: dict[int, float] = {}
+    for item in [s for s in re.split(r"[,\s]+", text.strip()) if s]:
+        if "=" not in item:
+            raise UsageError(f"{item!r} is not ID=VALUE", where=what)
+        k, v = item.split("=", 1)
+        try:
+            mid = int(k)
+        except ValueError:
+            raise UsageError(f"{k!r} is not a motor id", where=what) from None
+        try:
+            val = float(v)
+        except ValueError:
+            raise UsageError(f"{v!r} (id {mid}) is not a number", where=what) from None
+        if not math.isfinite(val):
+            raise UsageError(f"{v!r} (id {mid}) is not finite", where=what)
+        if mid in out:
+            raise UsageError(f"id {mid} is given twice", where=what)
+        out[mid] = val
+    return out
+
+
+def parse_list(text: str | None) -> list[str] | None:
+    if text is None:
+        return None
+    items = [s.strip() for s in text.split(",") if s.strip()]
+    return items or None
+
+
+#: below this a computed value is rounded to 15 decimals (1.2e-17 → 0: the noise of cos(π/2))
+NOISE = 1e-12
+
+
+def clean(x: Any, digits: int = 15) -> Any:
+    """Values below :data:`NOISE` rounded to ``digits`` decimals, no −0.0, numpy converted to
+    Python, recursively. Every other value is written exactly as computed (shortest round-trip
+    repr): rounding 120.99499999999998 to 15 decimals would only move it by an ulp, and the
+    batch writers (:func:`~bioloidctl.cli.stream.tidy`) give the same bytes.
+    """
+    if isinstance(x, dict):
+        return {k: clean(v, digits) for k, v in x.items()}
+    if isinstance(x, (list, tuple)):
+        return [clean(v, digits) for v in x]
+    if isinstance(x, float):
+        v = float(x)
+        if -NOISE < v < NOISE:
+            v = round(v, digits)
+        return 0.0 if v == 0 else v
+    if hasattr(x, "tolist"):  # numpy arrays and scalars
+        return clean(x.tolist(), digits)
+    return x
