@@ -61,13 +61,25 @@ def com_command(
     if ground_z is not None and not math.isfinite(ground_z):
         raise UsageError(f"{ground_z} is not finite", where="--ground-z")
     robot = opt.load_model(model, limits, masses)
+    tree = kinematics.tree_of(robot)
+    if relative_to != "ground":
+        tree.frame(relative_to)  # an unknown frame fails before any work
+    if input is not None:
+        if angles is not None or positions is not None or pose is not None:
+            raise UsageError("--input cannot be combined with --angles, --positions or --pose")
+        _stream(robot, input, relative_to, tolerance, ground_z, fmt)
+        return
     q, labels, batch = opt.poses(robot, angles, positions, pose, input)
     for v in posemod.limit_violations(robot, q):
         warn(f"{labels[v.index]}: {v.message()}")
+    _emit(robot, q, relative_to, tolerance, ground_z, fmt, batch)
+
+
+def _emit(robot, q, relative_to, tolerance, ground_z, fmt, batch, offset: int = 0, header: bool = True, table=None):
+    """Write the records of poses ``q (N, n)`` (one chunk of a stream, or the single pose);
+    ``table``: a list collecting table rows instead of printing them."""
     tree = kinematics.tree_of(robot)
     mk = kinematics.mass_of(robot)
-    if relative_to != "ground":
-        tree.frame(relative_to)  # an unknown frame fails before any work
     c_world = mk.com_world(q)
     sup = balance.support(tree, q, c_world, tolerance, ground_z)
     com = sup.com_ground if relative_to == "ground" else mk.com(q, relative_to, c_world)
@@ -96,26 +108,93 @@ def com_command(
         for i in range(n):
             r = record(i)
             rows.append(
-                [i, relative_to, r["mass_g"], *com[i], "+".join(r["support"]["feet"]), r["margin_mm"], r["stable"]]
+                [
+                    offset + i,
+                    relative_to,
+                    r["mass_g"],
+                    *com[i],
+                    "+".join(r["support"]["feet"]),
+                    r["margin_mm"],
+                    r["stable"],
+                ]
             )
-        emit_csv(CSV_HEADER, rows)
+        emit_csv(CSV_HEADER, rows, with_header=header)
     else:
-        t = Table(show_edge=False, header_style="bold")
-        cols = ["mass g", "rel. to", "x mm", "y mm", "z mm", "feet", "margin mm", "stable"]
-        cols = (["pose"] if batch else []) + cols
-        for c in cols:
-            t.add_column(c, justify="left" if c in ("pose", "rel. to", "feet") else "right")
+        rows = []
         for i in range(n):
             r = record(i)
             xyz = [f"{v:.2f}".replace("-0.00", "0.00") for v in com[i]]
             mg = "-" if r["margin_mm"] is None else f"{r['margin_mm']:.2f}"
-            t.add_row(
-                *([str(i)] if batch else []),
-                f"{mk.total_mass_g:.1f}",
-                relative_to,
-                *xyz,
-                "+".join(r["support"]["feet"]) or "-",
-                mg,
-                "yes" if r["stable"] else "no",
+            rows.append(
+                [
+                    *([str(offset + i)] if batch else []),
+                    f"{mk.total_mass_g:.1f}",
+                    relative_to,
+                    *xyz,
+                    "+".join(r["support"]["feet"]) or "-",
+                    mg,
+                    "yes" if r["stable"] else "no",
+                ]
             )
-        stdout_console().print(t)
+        if table is not None:
+            table += rows
+        else:
+            _print_table(rows, batch)
+
+
+def _print_table(rows, batch: bool) -> None:
+    t = Table(show_edge=False, header_style="bold")
+    cols = ["mass g", "rel. to", "x mm", "y mm", "z mm", "feet", "margin mm", "stable"]
+    cols = (["pose"] if batch else []) + cols
+    for c in cols:
+        t.add_column(c, justify="left" if c in ("pose", "rel. to", "feet") else "right")
+    for r in rows:
+        t.add_row(*r)
+    stdout_console().print(t)
+
+
+def _stream(robot, source: str, relative_to, tolerance, ground_z, fmt) -> None:
+    """``com --input``: chunk by chunk (:mod:`.stream`), flat memory, input order; a bad line
+    stops the batch there (exit 1) after the lines before it."""
+    import sys
+
+    from . import stream as S
+
+    parser = S.PoseParser(robot)
+    lw = S.LimitWarnings(robot, warn)
+    seen = 0
+    table: list = []
+    if fmt is Format.json:
+        sys.stdout.write("[")
+    first = True
+    stop = None
+    for ch in S.chunks(source, parser, keep_going=False):
+        q = parser.stack(ch)
+        lw.check(q, ch.labels)
+        if len(q):
+            if fmt is Format.json:
+                import io
+                from contextlib import redirect_stdout
+
+                buf = io.StringIO()
+                with redirect_stdout(buf):
+                    _emit(robot, q, relative_to, tolerance, ground_z, Format.jsonl, True)
+                recs = buf.getvalue().splitlines()
+                sys.stdout.write(("" if first else ",") + ",".join(recs))
+            else:
+                _emit(robot, q, relative_to, tolerance, ground_z, fmt, True, seen, first, table)
+            first = False
+            sys.stdout.flush()
+        seen += len(q)
+        stop = ch.stop
+        if stop is not None:
+            break
+    if fmt is Format.json:
+        sys.stdout.write("]\n")
+    elif fmt is Format.csv and first:
+        emit_csv(CSV_HEADER, [])
+    if fmt is Format.table:
+        _print_table(table, True)
+    lw.close()
+    if stop is not None:
+        raise stop

@@ -250,8 +250,10 @@ def _fast_chunk(plan, ch, q_seed, source: str) -> tuple[bytes, list[str]] | None
     except BioloidError:
         return None
     q, rmm, rdeg, done = plan.best(Tb, batch.has_rot, q_seed)
+    rmm, rdeg = np.where(done, rmm, 0.0), np.where(done, rdeg, 0.0)
     keys = [str(m) for m in plan.ids]
     qt = S.tidy(q).tolist()
+    q = np.where(done[:, None], q, 0.0)  # the rows not done are rewritten below
     pos = position_from_deg(q).astype(int).tolist()
     rm, rd = S.tidy(rmm).tolist(), S.tidy(rdeg).tolist()
     recs: list[dict[str, Any]] = [

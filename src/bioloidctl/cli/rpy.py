@@ -105,6 +105,10 @@ def rpy_command(
         matrix = angles = None
         input = "-"
     items: list[dict[str, Any]] = []
+    header = ["pitch_deg", "roll_deg", "yaw_deg"] + [f"r{i}{j}" for i in range(1, 4) for j in range(1, 4)]
+    if input is not None and fmt is not Format.table:  # a stream: flat memory, written as it goes
+        _stream(input, frame, counts, fmt, header)
+        return
     if matrix is not None:
         items.append(_convert(parse_numbers(matrix, "--matrix", (9, 16)), "--matrix"))
     elif angles is not None:
@@ -124,7 +128,6 @@ def rpy_command(
     elif fmt is Format.jsonl:
         emit_jsonl(items)
     elif fmt is Format.csv:
-        header = ["pitch_deg", "roll_deg", "yaw_deg"] + [f"r{i}{j}" for i in range(1, 4) for j in range(1, 4)]
         emit_csv(header, [[*it["pry_deg"], *np.asarray(it["matrix"]).reshape(9)] for it in items])
     else:
         con = stdout_console()
@@ -139,3 +142,55 @@ def rpy_command(
             )
             for row in M:
                 con.print("  " + "  ".join(f"{v:10.6f}".replace("-0.000000", " 0.000000") for v in row))
+
+
+def _stream(source: str, frame: str | None, counts: tuple[int, ...], fmt: Format, header: list[str]) -> None:
+    """``rpy --input`` in JSON, JSON Lines or CSV: 8192 lines at a time, written before reading on;
+    a bad line stops the batch there (after the lines before it are written)."""
+    import sys
+
+    base = "stdin" if source == "-" else source
+    items: list[dict[str, Any]] = []
+    state = {"first": True}
+
+    def flush() -> None:
+        if fmt is Format.jsonl:
+            emit_jsonl(items)
+        elif fmt is Format.json:
+            for it in items:
+                sys.stdout.write("" if state["first"] else ",")
+                emit_json_inline(it)
+                state["first"] = False
+        else:
+            emit_csv(header, [[*it["pry_deg"], *np.asarray(it["matrix"]).reshape(9)] for it in items], state["first"])
+            state["first"] = False
+        sys.stdout.flush()
+        items.clear()
+
+    if fmt is Format.json:
+        sys.stdout.write("[")
+    try:
+        for lineno, line in read_lines(source):
+            where = f"{base}:{lineno}"
+            vals = _record_values(line, where, frame)
+            if len(vals) not in counts:
+                raise UsageError(f"expected {' or '.join(map(str, counts))} numbers, got {len(vals)}", where=where)
+            items.append(_convert(vals, where))
+            if len(items) >= 8192:
+                flush()
+    finally:
+        if items:
+            flush()
+        if fmt is Format.json:
+            sys.stdout.write("]\n")
+        elif fmt is Format.csv and state["first"]:
+            emit_csv(header, [])
+
+
+def emit_json_inline(obj: Any) -> None:
+    import json
+    import sys
+
+    from .plain import clean
+
+    sys.stdout.write(json.dumps(clean(obj), ensure_ascii=False))
