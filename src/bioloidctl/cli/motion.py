@@ -115,6 +115,9 @@ def validate_cmd(
     model: Optional[Path] = opt.ModelOpt,
     limits: Optional[Path] = opt.LimitsOpt,
     fmt: InfoFormat = typer.Option(InfoFormat.table, "--format", help="Output format."),
+    page: Optional[str] = typer.Option(
+        None, "--page", "-p", help="Only these pages: N, a list 1,2,31, a range 30-35, or all (default: every page)."
+    ),
 ) -> None:
     """Joint-limit violations (page, step, id, excess°), broken or endless page links, disabled ids
     that move, pages over 7 steps, step times outside 0.072…2.04 s, key frames that are statically
@@ -127,6 +130,9 @@ def validate_cmd(
         m, list(robot.motor_ids), {mid: (lim[j, 0], lim[j, 1]) for j, mid in enumerate(robot.motor_ids)}
     )
     found += checkmod.balance_findings(m, robot)
+    if page is not None:
+        wanted = set(checkmod.page_list(m, page))
+        found = [v for v in found if v.get("page") in wanted]
     if fmt is InfoFormat.json:
         emit_json({"file": str(path), "ok": not found, "normalised": list(m.normalised), "violations": found})
     else:
@@ -148,7 +154,9 @@ def validate_cmd(
 @handle_errors
 def fk_cmd(
     path: Path = FileArg,
-    page: str = typer.Option(..., "--page", "-p", help="Page number (1-based), or all (every named page)."),
+    page: str = typer.Option(
+        ..., "--page", "-p", help="Page number (1-based), a list 1,2,31, a range 30-35, or all (every named page)."
+    ),
     frames: str = typer.Option("r_foot,l_foot", "--frames", "-f", help="Frames to follow."),
     relative_to: Optional[str] = typer.Option(None, "--relative-to", "-r", help="Reference frame (default per frame)."),
     rate: float = typer.Option(50.0, "--rate", help="Samples per second."),
@@ -171,10 +179,10 @@ def fk_cmd(
         raise UsageError(f"--rate {rate} must be in (0, 10000]")
     robot = opt.load_model(model, limits)
     m = mtn.load(path)
-    if page.strip().lower() == "all":
+    starts = checkmod.page_list(m, page)
+    if len(starts) > 1 or page.strip().lower() == "all":
         if fmt not in (Format.jsonl, Format.csv) or plot:
-            raise UsageError("--page all writes jsonl or csv, without --plot")
-        starts = [p.number for p in m.pages if p.steps and p.name.strip()]
+            raise UsageError("several pages (a list, a range or all) write jsonl or csv, without --plot")
         for k, n in enumerate(starts):
             _fk_page(path, m, robot, n, frames, relative_to, rate, follow, None, fmt, n, header=k == 0)
         looping = [n for n in starts if playback.sequence(m, n, follow)[1]]
@@ -183,11 +191,7 @@ def fk_cmd(
                 f"note: {len(looping)} pages' links loop (each page of a loop is played once)", markup=False
             )
         return
-    try:
-        number = int(page)
-    except ValueError:
-        raise UsageError(f"{page!r} is not a page number or all", where="--page") from None
-    _fk_page(path, m, robot, number, frames, relative_to, rate, follow, plot, fmt, None)
+    _fk_page(path, m, robot, starts[0], frames, relative_to, rate, follow, plot, fmt, None)
 
 
 def _fk_page(path, m, robot, page: int, frames, relative_to, rate, follow, plot, fmt, start_page, header=True):
@@ -402,7 +406,9 @@ def play_cmd(
 @handle_errors
 def export_cmd(
     path: Path = FileArg,
-    page: int = typer.Option(..., "--page", "-p", help="Page number (1-based)."),
+    page: str = typer.Option(
+        ..., "--page", "-p", help="Page number (1-based), a list 1,2,31, a range 30-35, or all: one animation each."
+    ),
     out: Path = typer.Option(..., "-o", "--out", help="Output .glb or .gltf."),
     rate: float = typer.Option(30.0, "--rate", help="Key frames per second."),
     follow: bool = typer.Option(True, "--follow/--no-follow", help="Also the pages linked by next (once each)."),
@@ -425,7 +431,11 @@ def export_cmd(
         raise UsageError("--markers takes frames,joints or none (the skeleton cannot move)", where="--markers")
     robot = opt.load_model(model, limits)
     m = mtn.load(path)
-    pages, _ = playback.sequence(m, page, follow)
+    pages = []
+    for n in checkmod.page_list(m, page):
+        for p in playback.sequence(m, n, follow)[0]:
+            if p.number not in {q.number for q in pages}:
+                pages.append(p)
     if not any(p.steps for p in pages):
         raise UsageError(f"page {page} has no steps", where=str(path))
     tree = tree_of(robot)

@@ -125,3 +125,30 @@ def balance_findings(m: Motion, robot) -> list[dict[str, Any]]:
                 }
             )
     return out
+
+
+def page_list(m, text: str, where: str = "--page") -> list[int]:
+    """``--page`` of the motion commands: ``N``, ``N,M,…``, ``A-B`` ranges, or ``all`` (every
+    named page with steps), in the order given, each once. A page the file lacks is an error."""
+    from ..errors import UsageError
+
+    t = text.strip().lower()
+    if t == "all":
+        return [p.number for p in m.pages if p.steps and p.name.strip()]
+    out: list[int] = []
+    for item in [x.strip() for x in t.split(",") if x.strip()]:
+        a, dash, b = item.partition("-")
+        try:
+            lo = int(a)
+            hi = int(b) if dash else lo
+        except ValueError:
+            raise UsageError(f"{item!r} is not a page number, a range A-B or all", where=where) from None
+        if lo < 1 or hi < lo or hi - lo > 10_000:
+            raise UsageError(f"{item!r} is not a range of pages (1-based, A ≤ B)", where=where)
+        for n in range(lo, hi + 1):
+            m.page(n)  # "no page N"
+            if n not in out:
+                out.append(n)
+    if not out:
+        raise UsageError("no page given", where=where)
+    return out
