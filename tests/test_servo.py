@@ -191,7 +191,7 @@ class Trickle(SimTransport):
 
     def write(self, data):
         super().write(data)
-        self.buf[:0] = b"\x13\xff\x00"
+        self.pending.insert(0, (0.0, b"\x13\xff\x00"))
 
     def read(self, n, timeout):
         return super().read(1, timeout)

@@ -14,6 +14,7 @@ class BioloidError(Exception):
     exit_code = 1
 
     def __init__(self, message: str, *, where: str | None = None) -> None:
+        message = " ".join(str(message).split())  # one line, whatever a library's text held
         self.message = message
         self.where = where
         super().__init__(f"{where}: {message}" if where else message)

@@ -238,11 +238,30 @@ def serve_fast(argv: list[str]) -> bool:
 
 
 def main() -> None:
-    if serve_fast(sys.argv[1:]):
-        return
-    from .app import app
+    """``bioloidctl``: the fast path, else the typer app. Whatever escapes a command's own
+    handler (an interrupt while importing, an error in a group's options) is still one line on
+    stderr and its exit code, never a traceback."""
+    try:
+        if serve_fast(sys.argv[1:]):
+            return
+        from .app import app
 
-    app()
+        app()
+    except KeyboardInterrupt:
+        sys.stderr.write("interrupted\n")
+        raise SystemExit(130) from None
+    except Exception as exc:
+        from ..errors import BioloidError
+
+        if isinstance(exc, BioloidError):
+            sys.stderr.write(f"error: {exc}\n")
+            raise SystemExit(exc.exit_code) from None
+        if os.environ.get("BIOLOIDCTL_DEBUG"):
+            raise
+        sys.stderr.write(
+            f"error: internal error ({type(exc).__name__}: {exc}); set BIOLOIDCTL_DEBUG=1 for the traceback\n"
+        )
+        raise SystemExit(70) from None
 
 
 __all__ = ["COMMANDS", "main", "serve_fast", "fk_records", "frame_record", "root_help"]

@@ -38,6 +38,7 @@ class _Ctx:
 
 
 @servo_app.callback()
+@handle_errors
 def _servo(
     ctx: typer.Context,
     port: Optional[str] = typer.Option(
@@ -48,6 +49,12 @@ def _servo(
     retries: int = typer.Option(2, "--retries", help="Retries after a timeout or a corrupted reply."),
     fmt: InfoFormat = typer.Option(InfoFormat.table, "--format", help="Output format."),
 ) -> None:
+    import math
+
+    if not (math.isfinite(timeout_ms) and 0 < timeout_ms <= 10_000):
+        raise UsageError(f"{timeout_ms:g} is not a reply timeout in (0, 10000] ms", where="--timeout-ms")
+    if not 0 <= retries <= 100:
+        raise UsageError(f"{retries} is not a number of retries in 0…100", where="--retries")
     c = _Ctx()
     c.port, c.baud, c.timeout, c.retries, c.fmt = port, baud, timeout_ms / 1000.0, retries, fmt
     ctx.obj = c
@@ -93,13 +100,20 @@ def scan_cmd(
     id_list = parse_ids(ids)
     rates = _bauds(bauds) if bauds else [ctx.obj.baud]
     found: dict[int, list[int]] = {}
+    bad_replies = 0
     for rate in rates:
         ctx.obj.baud = rate
         bus = _bus(ctx)
         try:
             found[rate] = bus.scan(id_list)
+            bad_replies += bus.stats.corrupt
         finally:
             bus.close()
+    if bad_replies:
+        warn(
+            f"{bad_replies} repl{'ies were' if bad_replies > 1 else 'y was'} corrupt or late: servos may be "
+            f"missing from the list; scan again, or with a longer --timeout-ms (now {ctx.obj.timeout * 1000:g})"
+        )
     all_ids = sorted({i for v in found.values() for i in v})
     if _fmt(ctx, fmt) is InfoFormat.json:
         out: dict[str, Any] = {"ids": all_ids}
@@ -142,23 +156,35 @@ def read_cmd(
     ids: str = IdsOpt,
     fmt: Optional[InfoFormat] = FmtOpt,
 ) -> None:
-    """Read a register (or all) of several servos."""
-    bus = _bus(ctx)
+    """Read a register (or all) of several servos: a value for each servo that answers, an error
+    for each that does not (exit 1 if any did not)."""
+    from ..errors import BioloidError
+
     regs = list(AX12) if reg == "all" else [register(reg)]
+    id_list = parse_ids(ids)
+    bus = _bus(ctx)
     rows = []
-    for i in parse_ids(ids):
+    failed = []
+    for i in id_list:
         row: dict[str, Any] = {"id": i}
-        if reg == "all":
-            block = bus.read_block(i, 0, 50)
-            for r in regs:
-                row[r.name] = P.value_of(block[r.address : r.address + r.size])
-        else:
-            row[regs[0].name] = bus.read(i, regs[0])
+        try:
+            if reg == "all":
+                block = bus.read_block(i, 0, 50)
+                for r in regs:
+                    row[r.name] = P.value_of(block[r.address : r.address + r.size])
+            else:
+                row[regs[0].name] = bus.read(i, regs[0])
+        except BioloidError as exc:
+            row["error"] = exc.message
+            failed.append(i)
         rows.append(row)
     if _fmt(ctx, fmt) is InfoFormat.json:
         emit_json({"servos": rows})
     else:
-        _table(rows, ["id"] + [r.name for r in regs])
+        _table(rows, ["id"] + [r.name for r in regs] + (["error"] if failed else []))
+    if failed:
+        warn(f"no valid reply from id{'s' if len(failed) > 1 else ''} {', '.join(map(str, failed))}")
+        raise typer.Exit(1)
 
 
 def _safe_move(
@@ -655,7 +681,9 @@ def emulate_cmd(
     return_delay_us: Optional[float] = typer.Option(
         None, "--return-delay-us", help="Reply delay (default: each servo's Return Delay Time register, 500 µs)."
     ),
-    fault: Optional[str] = typer.Option(None, "--fault", help="Inject faults: drop=0.01,corrupt=0.01[,seed=N]."),
+    fault: Optional[str] = typer.Option(
+        None, "--fault", help="Inject faults: drop=P,corrupt=P,duplicate=P,split=P,late=P,delay=MS[,seed=N]."
+    ),
     init: bool = typer.Option(True, "--init/--center", help="Start at the built-in model's init pose (else 512)."),
     duplicate: list[int] = typer.Option([], "--duplicate", help="Add a second servo with this id (repeatable)."),
     preset: list[str] = typer.Option(

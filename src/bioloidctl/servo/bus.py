@@ -24,6 +24,16 @@ class BusStats:
     tx_bytes: int = 0
     rx_bytes: int = 0
     dropped_bytes: int = 0
+    timeouts: int = 0  # attempts that got no valid reply in time
+    corrupt: int = 0  # attempts that got bytes but no valid packet (or one from another id)
+    stale_bytes: int = 0  # bytes drained after a timed-out attempt (late replies)
+
+
+#: after an attempt that timed out, the line is drained until it has been quiet this long (at
+#: least; or the bus timeout if longer) before anything else is sent, so that a late reply can
+#: never be taken as the answer to the next request (status packets do not say what they answer)
+QUIET_S = 0.03
+DRAIN_MAX_S = 0.5
 
 
 @dataclass
@@ -32,6 +42,29 @@ class Bus:
     timeout: float = DEFAULT_TIMEOUT_S
     retries: int = 2
     stats: BusStats = field(default_factory=BusStats)
+    #: ids whose last attempt timed out: their reply may still come (only a request to the
+    #: same id could take it for its own: a reply names its id, not what it answers)
+    _suspect: set = field(default_factory=set, repr=False)
+
+    def __post_init__(self) -> None:
+        import math
+
+        if not (isinstance(self.timeout, (int, float)) and math.isfinite(self.timeout) and 0 < self.timeout <= 10):
+            raise UsageError(f"{self.timeout!r} s is not a reply timeout in (0, 10] s", where="--timeout-ms")
+        if not (isinstance(self.retries, int) and 0 <= self.retries <= 100):
+            raise UsageError(f"{self.retries!r} is not a number of retries in 0…100", where="--retries")
+
+    def _drain(self) -> None:
+        """Read and drop what comes until the line is quiet (a late reply of a timed-out attempt)."""
+        quiet = max(QUIET_S, self.timeout)
+        end = time.monotonic() + DRAIN_MAX_S
+        while time.monotonic() < end:
+            chunk = self.transport.read(256, quiet)
+            if not chunk:
+                break
+            self.stats.stale_bytes += len(chunk)
+        self.transport.reset_input()
+        self._suspect.clear()
 
     # -- transactions ----------------------------------------------------------------------------
     def _send(self, data: bytes) -> None:
@@ -51,6 +84,8 @@ class Bus:
         for attempt in range(self.retries + 1):
             if attempt:
                 self.stats.retries += 1
+            if self._suspect & expect:
+                self._drain()
             self.transport.reset_input()
             self._send(packet)
             self.stats.transactions += 1
@@ -71,6 +106,11 @@ class Bus:
                     last = f"unexpected reply from id {pkt.id}"
             if got and not last.startswith("unexpected"):
                 last = f"invalid reply ({len(got)} bytes: {bytes(got[:12]).hex(' ')}…)"
+            if got:
+                self.stats.corrupt += 1
+            else:
+                self.stats.timeouts += 1
+            self._suspect |= expect  # whatever comes late must not answer the next request
             self.stats.dropped_bytes += dec.dropped
         raise ServoTimeoutError(
             f"servo {servo_id}: {last} after {self.retries + 1} tries ({P.INSTRUCTIONS.get(instr, instr)})",

@@ -26,17 +26,57 @@ DEG_PER_UNIT = 300.0 / 1024.0
 
 @dataclass
 class Faults:
-    """Probabilities per reply: ``drop`` (no reply), ``corrupt`` (one byte flipped)."""
+    """Faults per reply, as a noisy bus or a bad relay makes them: probabilities ``drop`` (no
+    reply), ``corrupt`` (one byte flipped), ``duplicate`` (the reply comes twice), ``split`` (it
+    comes in two pieces, ``delay_ms`` apart), ``late`` (it comes ``delay_ms`` late: 1 when only
+    ``delay`` is given); ``seed`` makes a run repeatable."""
 
     drop: float = 0.0
     corrupt: float = 0.0
+    duplicate: float = 0.0
+    split: float = 0.0
+    late: float = 0.0
+    delay_ms: float = 0.0
     seed: int = 0
+
+    KEYS = ("drop", "corrupt", "duplicate", "split", "late", "delay", "seed")
 
     @classmethod
     def parse(cls, text: str | None) -> Faults:
+        """``drop=0.1,corrupt=0.05,late=0.5,delay=30,seed=7`` (delay in ms)."""
+        import math
+
+        from ..errors import UsageError
+
         f = cls()
         if not text:
             return f
+        seen_late = False
+        for item in [x for x in text.split(",") if x.strip()]:
+            k, _, v = item.partition("=")
+            k = k.strip()
+            if k not in cls.KEYS:
+                raise UsageError(f"unknown fault {k!r}; use {'=…, '.join(cls.KEYS)}=…", where="sim:// fault")
+            try:
+                val = int(v) if k == "seed" else float(v)
+            except ValueError:
+                raise UsageError(f"{k}={v!r} is not a number", where="sim:// fault") from None
+            if k == "seed":
+                if val < 0:
+                    raise UsageError(f"seed={v} must be ≥ 0", where="sim:// fault")
+                f.seed = val
+            elif k == "delay":
+                if not (math.isfinite(val) and 0 <= val <= 10_000):
+                    raise UsageError(f"delay={v} must be 0…10000 ms", where="sim:// fault")
+                f.delay_ms = val
+            else:
+                if not (math.isfinite(val) and 0 <= val <= 1):
+                    raise UsageError(f"{k}={v} is not a probability in [0, 1]", where="sim:// fault")
+                setattr(f, k, val)
+                seen_late |= k == "late"
+        if f.delay_ms and not seen_late:
+            f.late = 1.0
+        return f
         for item in text.split(","):
             k, _, v = item.partition("=")
             k = k.strip()
@@ -371,11 +411,22 @@ def serve_pty(bus: SimBus, on_ready: Callable[[str], None], stop: Callable[[], b
             except OSError:
                 time.sleep(0.01)
                 continue
+            f = bus.faults
             for sid, reply in bus.feed(data, client_baud(slave)):
                 delay = bus.reply_delay_s(sid)
+                if f.late and bus.rng.random() < f.late:  # the relay's faults, as sim:// has them
+                    delay += f.delay_ms / 1000.0
                 if delay:
                     time.sleep(delay)
-                os.write(master, reply)
+                if f.split and len(reply) > 2 and bus.rng.random() < f.split:
+                    cut = bus.rng.randrange(1, len(reply))
+                    os.write(master, reply[:cut])
+                    time.sleep(max(f.delay_ms, 1.0) / 1000.0)
+                    os.write(master, reply[cut:])
+                else:
+                    os.write(master, reply)
+                if f.duplicate and bus.rng.random() < f.duplicate:
+                    os.write(master, reply)
     finally:
         os.close(master)
         os.close(slave)

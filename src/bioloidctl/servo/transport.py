@@ -55,27 +55,62 @@ def parse_ids(text: str) -> list[int]:
 
 
 class SimTransport:
-    """In-process simulated bus: writes go to the simulator, its replies are read back."""
+    """In-process simulated bus: writes go to the simulator, its replies are read back as they
+    would arrive — after the faults of the relay between them (``duplicate``, ``split``,
+    ``late`` by ``delay_ms``; the simulator itself drops and corrupts)."""
 
     def __init__(self, bus: SimBus, name: str = "sim://", baud: int | None = None) -> None:
+        import random
+
         self.bus = bus
         self.name = name
         self.baud = baud
-        self.buf = bytearray()
+        self.pending: list[tuple[float, bytes]] = []  # (when it arrives, bytes), in order
         self.written = 0
+        self.rng = random.Random(bus.faults.seed + 1)
 
     def write(self, data: bytes) -> None:
+        import time
+
         self.written += len(data)
+        f = self.bus.faults
+        now = time.monotonic()
         for _sid, reply in self.bus.feed(bytes(data), self.baud):
-            self.buf += reply
+            at = now
+            if f.late and self.rng.random() < f.late:
+                at += f.delay_ms / 1000.0
+            if f.split and len(reply) > 2 and self.rng.random() < f.split:
+                cut = self.rng.randrange(1, len(reply))
+                self.pending += [(at, reply[:cut]), (at + max(f.delay_ms, 1.0) / 1000.0, reply[cut:])]
+            else:
+                self.pending.append((at, reply))
+            if f.duplicate and self.rng.random() < f.duplicate:
+                self.pending.append((at, reply))
+        self.pending.sort(key=lambda x: x[0])
 
     def read(self, n: int, timeout: float) -> bytes:
-        out = bytes(self.buf[:n])
-        del self.buf[:n]
-        return out
+        import time
+
+        end = time.monotonic() + timeout
+        while True:
+            now = time.monotonic()
+            out = bytearray()
+            while self.pending and self.pending[0][0] <= now and len(out) < n:
+                at, b = self.pending.pop(0)
+                take = n - len(out)
+                out += b[:take]
+                if len(b) > take:
+                    self.pending.insert(0, (at, b[take:]))
+            if out or now >= end or not self.pending:  # nothing in flight: nothing will come
+                return bytes(out)
+            nxt = self.pending[0][0] if self.pending else end
+            time.sleep(max(0.0, min(nxt, end) - now))
 
     def reset_input(self) -> None:
-        self.buf.clear()
+        import time
+
+        now = time.monotonic()
+        self.pending = [p for p in self.pending if p[0] > now]  # only what has arrived is flushed
 
     def close(self) -> None:
         pass
@@ -178,8 +213,9 @@ def parse_presets(items: list[str], where: str = "--set") -> dict[int, dict[str,
 
 
 def sim_bus(port: str) -> SimBus:
-    """The simulator a ``sim://`` URL describes: ``ids=1-18``, ``fault=drop=0.01``, ``baud=N`` (the
-    bus's speed), ``dup=3,5`` (a second servo with each id), ``set=5:present_temperature=75;…``."""
+    """The simulator a ``sim://`` URL describes: ``ids=1-18``, ``fault=drop=0.01,late=0.5,delay=30``
+    (see :class:`~.simulator.Faults`), ``baud=N`` (the bus's speed), ``dup=3,5`` (a second servo
+    with each id), ``set=5:present_temperature=75;…``."""
     from ..errors import UsageError
 
     q = parse_qs(urlparse(port).query)

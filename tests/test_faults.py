@@ -1,0 +1,136 @@
+"""The bus under a faulty line: every read is the servo's true value or says it could not.
+
+The relay between client and simulator (``sim://?fault=…``: drop, corrupt, duplicate, split,
+late by delay) runs with fixed seeds and bounded time."""
+
+from __future__ import annotations
+
+import random
+
+import pytest
+from conftest import run
+
+from bioloidctl.errors import BioloidError, UsageError
+from bioloidctl.servo.bus import Bus
+from bioloidctl.servo.control_table import register
+from bioloidctl.servo.simulator import Faults
+from bioloidctl.servo.transport import open_transport
+
+REGS = ["goal_position", "moving_speed", "present_position", "torque_limit", "cw_angle_limit", "model_number"]
+
+
+def reads(bus: Bus, n: int, seed: int) -> tuple[int, int, int]:
+    """``n`` random reads of servo 3: (right, wrong, failed)."""
+    sim = bus.transport.bus
+    s3 = sim.by_id(3)[0]
+    bus.write(3, "moving_speed", 100)  # a value that differs from the goal (the issue's repro)
+    rnd = random.Random(seed)
+    right = wrong = failed = 0
+    for _ in range(n):
+        r = register(rnd.choice(REGS))
+        true = s3._get(r.address) if r.size == 2 else s3.regs[r.address]
+        try:
+            v = bus.read(3, r)
+        except BioloidError:
+            failed += 1
+            continue
+        if v == true:
+            right += 1
+        else:
+            wrong += 1
+    return right, wrong, failed
+
+
+def late_bus(**kw) -> Bus:
+    return Bus(open_transport("sim://?ids=1-5&fault=late=0.5,delay=30,seed=4"), timeout=0.02, **kw)
+
+
+def test_the_late_reply_repro_gives_wrong_values_without_the_drain(monkeypatch):
+    """The issue's repro (replies 30 ms late, timeout 20 ms) does produce wrong answers when a
+    late reply is not drained: the test below is not vacuous."""
+
+    def no_drain(self):
+        self._suspect.clear()
+
+    monkeypatch.setattr(Bus, "_drain", no_drain)
+    _right, wrong, _failed = reads(late_bus(retries=0), 60, 1)
+    assert wrong > 0
+
+
+@pytest.mark.parametrize("retries", [0, 2])
+def test_a_late_reply_never_answers_another_request(retries):
+    right, wrong, failed = reads(late_bus(retries=retries), 60, 1)
+    assert wrong == 0 and right > 0
+    assert failed > 0 or retries  # some reads said they could not
+
+
+@pytest.mark.parametrize(
+    "fault",
+    [
+        "drop=0.3,seed=1",
+        "corrupt=0.3,seed=2",
+        "duplicate=0.5,seed=3",
+        "split=0.5,delay=5,seed=4",
+        "drop=0.1,corrupt=0.1,duplicate=0.2,split=0.2,late=0.2,delay=25,seed=5",
+    ],
+)
+def test_under_faults_every_read_is_true_or_an_error(fault):
+    bus = Bus(open_transport(f"sim://?ids=1-5&fault={fault}"), timeout=0.02, retries=2)
+    right, wrong, _failed = reads(bus, 80, 7)
+    assert wrong == 0 and right > 0
+
+
+def test_fault_options_are_checked():
+    for text, what in (
+        ("drop=abc", "not a number"),
+        ("drop=2", "probability"),
+        ("late=-0.1", "probability"),
+        ("delay=nan", "ms"),
+        ("seed=-1", "≥ 0"),
+        ("bogus=1", "unknown fault"),
+    ):
+        with pytest.raises(UsageError, match=what):
+            Faults.parse(text)
+    assert Faults.parse("delay=30").late == 1.0
+
+
+def test_multi_id_read_reports_per_id_and_exits_1():
+    r = run(
+        "servo",
+        "--port",
+        "sim://?ids=1-5&fault=drop=0.5,seed=2",
+        "--retries",
+        "0",
+        "--format",
+        "json",
+        "read",
+        "present_position",
+        "--ids",
+        "1-5",
+    )
+    import json
+
+    rows = json.loads(r.out)["servos"]
+    assert r.code == 1 and len(rows) == 5
+    assert {row["id"] for row in rows if "error" in row} and all(
+        row.get("present_position") == 512 for row in rows if "error" not in row
+    )
+    assert "no valid reply from" in r.err
+
+
+def test_scan_says_when_replies_were_corrupt_or_late():
+    r = run("servo", "--port", "sim://?fault=late=0.5,delay=30,seed=1", "scan", "--ids", "1-18")
+    assert r.code == 0 and "corrupt or late" in r.err and "--timeout-ms" in r.err
+
+
+@pytest.mark.parametrize(
+    "args,what",
+    [
+        (["--timeout-ms", "nan"], "--timeout-ms"),
+        (["--timeout-ms", "-5"], "--timeout-ms"),
+        (["--retries", "-1"], "--retries"),
+    ],
+)
+def test_bus_options_are_checked(args, what):
+    r = run("servo", "--port", "sim://", *args, "scan")
+    assert r.code == 2 and what in r.err and len(r.err.strip().splitlines()) == 1 and "Traceback" not in r.err

@@ -1,0 +1,145 @@
+"""Property-based tests (Hypothesis) of every reader: whatever the bytes, a reader returns a value
+or raises the project's one-line error — never another exception, a hang or a silent NaN.
+
+CI runs the ``ci`` profile (fixed seed, a few hundred cases a reader, bounded time);
+``HYPOTHESIS_PROFILE=deep`` runs 10 000 a reader."""
+
+from __future__ import annotations
+
+import math
+import os
+
+import numpy as np
+import pytest
+
+hypothesis = pytest.importorskip("hypothesis", reason="hypothesis is not installed (a test extra)")
+from hypothesis import HealthCheck, given, settings  # noqa: E402
+from hypothesis import strategies as st  # noqa: E402
+
+from bioloidctl import model  # noqa: E402
+from bioloidctl.errors import BioloidError  # noqa: E402
+from bioloidctl.model import rbt  # noqa: E402
+from bioloidctl.motion import mtn  # noqa: E402
+from bioloidctl.servo import protocol as P  # noqa: E402
+
+settings.register_profile(
+    "ci", max_examples=300, derandomize=True, deadline=None, suppress_health_check=[HealthCheck.too_slow]
+)
+settings.register_profile(
+    "deep", max_examples=10_000, derandomize=True, deadline=None, suppress_health_check=list(HealthCheck)
+)
+settings.load_profile(os.environ.get("HYPOTHESIS_PROFILE", "ci"))
+
+BUILTIN_RBT = model.builtin_path().read_bytes()
+OFFICIAL_MTN_HEAD = (
+    b"type=motion\r\nversion=1.01\r\nenable=0 1 1 1 1 1 1 1 1 1 1 1 1 1 1 1 1 1 1 0 0 0 0 0 0 0\r\n"
+    b"motor_type=0 1 1 1 1 1 1 1 1 1 1 1 1 1 1 1 1 1 1 0 0 0 0 0 0 0\r\n"
+)
+
+
+def _mutate(base: bytes, edits: list[tuple[int, bytes]]) -> bytes:
+    out = bytearray(base)
+    for pos, chunk in edits:
+        p = pos % (len(out) + 1)
+        out[p : p + len(chunk)] = chunk
+    return bytes(out)
+
+
+edits = st.lists(st.tuples(st.integers(0, 1 << 20), st.binary(min_size=0, max_size=12)), max_size=6)
+numbers = st.sampled_from([b"nan", b"inf", b"-inf", b"1e308", b"-1e309", b"1e-320", b"99999", b"-1", b"0x10", b""])
+
+
+@given(edits)
+def test_rbt_reader_mutations(e):
+    try:
+        r = rbt.loads(_mutate(BUILTIN_RBT, e))
+    except BioloidError as exc:
+        assert str(exc) and "\n" not in str(exc)
+        return
+    for m in r.motors:  # what it accepts is finite and in range
+        assert m.min_deg is None or math.isfinite(m.min_deg)
+    for p, _parent, _d in r.iter_parts():
+        assert all(math.isfinite(v) for v in p.T)
+
+
+@given(st.binary(max_size=400))
+def test_rbt_reader_noise(data):
+    try:
+        rbt.loads(data)
+    except BioloidError:
+        pass
+
+
+@given(st.lists(st.tuples(st.sampled_from(["time", "pause", "speed", "accel", "repeat", "next", "exit"]), numbers)))
+def test_mtn_reader_numbers(fields):
+    lines = [b"page_begin", b"name=p"]
+    lines += [k.encode() + b"=" + v for k, v in fields]
+    lines += [b"step=" + b"512 " * 26 + b"0 0.4", b"page_end"]
+    data = OFFICIAL_MTN_HEAD + b"\r\n".join(lines) + b"\r\n"
+    try:
+        m = mtn.loads(data)
+    except BioloidError as exc:
+        assert "\n" not in str(exc)
+        return
+    for p in m.pages:
+        assert math.isfinite(p.speed_rate) and all(math.isfinite(s.time_s) and math.isfinite(s.pause_s) for s in p.steps)
+
+
+@given(st.binary(max_size=600))
+def test_mtn_reader_noise(data):
+    try:
+        mtn.loads(OFFICIAL_MTN_HEAD + data)
+    except BioloidError:
+        pass
+
+
+json_values = st.recursive(
+    st.none() | st.booleans() | st.integers(-(10**20), 10**20) | st.floats() | st.text(max_size=5),
+    lambda inner: st.lists(inner, max_size=4) | st.dictionaries(st.text(max_size=4), inner, max_size=4),
+    max_leaves=20,
+)
+pose_like = st.fixed_dictionaries(
+    {},
+    optional={
+        "angles_deg": st.dictionaries(st.sampled_from([str(i) for i in range(0, 21)] + ["x"]), json_values, max_size=20)
+        | json_values,
+        "positions": st.dictionaries(st.sampled_from([str(i) for i in range(0, 21)]), json_values, max_size=20)
+        | json_values,
+        "pose": json_values | st.sampled_from(["init", "zero"]),
+    },
+)
+
+
+@given(st.one_of(pose_like, json_values))
+def test_pose_records(obj):
+    from bioloidctl.cli.stream import PoseParser
+
+    robot = model.builtin()
+    parser = PoseParser(robot)
+    try:
+        row = parser(obj, "stdin:1")
+    except BioloidError as exc:
+        assert "stdin:1" in str(exc) or exc.where == "stdin:1"
+        return
+    q = np.asarray(row, dtype=np.float64)
+    assert q.shape == (len(robot.motor_ids),)
+    many = parser.many([obj])
+    if many is not None:
+        assert np.array_equal(many[0], q)
+
+
+@given(st.lists(st.one_of(st.binary(max_size=16), st.just(P.status(3, 0, b"\x00\x02"))), max_size=12))
+def test_packet_stream_decoder(chunks):
+    dec = P.StreamDecoder()
+    for c in chunks:
+        for pkt in dec.feed(c):  # whatever it yields has a valid checksum
+            assert P.decode(pkt.encode()) == pkt
+
+
+@given(st.binary(max_size=64))
+def test_packet_decode(data):
+    try:
+        pkt = P.decode(data)
+    except BioloidError:
+        return
+    assert P.checksum(pkt.encode()[2:-1]) == pkt.encode()[-1]
