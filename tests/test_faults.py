@@ -8,13 +8,13 @@ from __future__ import annotations
 import random
 
 import pytest
-from conftest import run
 
 from bioloidctl.errors import BioloidError, UsageError
 from bioloidctl.servo.bus import Bus
 from bioloidctl.servo.control_table import register
 from bioloidctl.servo.simulator import Faults
 from bioloidctl.servo.transport import open_transport
+from conftest import run
 
 REGS = ["goal_position", "moving_speed", "present_position", "torque_limit", "cw_angle_limit", "model_number"]
 

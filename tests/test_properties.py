@@ -82,7 +82,8 @@ def test_mtn_reader_numbers(fields):
         assert "\n" not in str(exc)
         return
     for p in m.pages:
-        assert math.isfinite(p.speed_rate) and all(math.isfinite(s.time_s) and math.isfinite(s.pause_s) for s in p.steps)
+        assert math.isfinite(p.speed_rate)
+        assert all(math.isfinite(s.time_s) and math.isfinite(s.pause_s) for s in p.steps)
 
 
 @given(st.binary(max_size=600))
