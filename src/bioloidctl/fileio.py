@@ -38,3 +38,115 @@ def write_atomic(path: str | os.PathLike[str], data: bytes) -> None:
         except FileNotFoundError:
             pass
         raise
+
+
+def _check_target(p: Path) -> None:
+    import errno
+    import stat
+
+    if p.exists() or p.is_symlink():
+        try:
+            mode = os.stat(p).st_mode
+        except OSError:
+            mode = 0
+        if not stat.S_ISREG(mode):
+            raise OSError(errno.EINVAL, "not a regular file: refusing to replace it", str(p))
+
+
+def write_many(items: list[tuple[str | os.PathLike[str], bytes]]) -> None:
+    """Several files, all or none: each is written to a temporary name in the folder of the last
+    one first, and only when every one is written are they renamed into place in the order given
+    (put the file that names the others last). An error or an interrupt before that leaves no
+    file behind; the folders the files go in are made at that moment too."""
+    paths = [Path(p) for p, _ in items]
+    for p in paths:
+        _check_target(p)
+    stage_dir = paths[-1].parent if str(paths[-1].parent) else Path(".")
+    temps: list[str] = []
+    try:
+        for p, (_, data) in zip(paths, items):
+            try:
+                fd, tmp = tempfile.mkstemp(prefix=f".{p.name}.", suffix=".tmp", dir=stage_dir)
+            except OSError as exc:
+                raise OSError(exc.errno, exc.strerror, str(p)) from None
+            temps.append(tmp)
+            with os.fdopen(fd, "wb") as fh:
+                fh.write(data)
+            umask = os.umask(0)
+            os.umask(umask)
+            os.chmod(tmp, 0o666 & ~umask)
+        for p, tmp in zip(paths, list(temps)):
+            p.parent.mkdir(parents=True, exist_ok=True)
+            os.replace(tmp, p)
+            temps.remove(tmp)
+    except BaseException:
+        for tmp in temps:
+            try:
+                os.unlink(tmp)
+            except FileNotFoundError:
+                pass
+        raise
+
+
+class StagedDir:
+    """An output folder built in a hidden folder beside it and moved into place when complete:
+    ``with StagedDir(out) as d: write files in d``. On an error or an interrupt nothing of it is
+    left; files already in ``out`` that the run did not write are kept."""
+
+    def __init__(self, target: str | os.PathLike[str]) -> None:
+        self.target = Path(target)
+
+    def __enter__(self) -> Path:
+        import errno
+
+        t = self.target
+        if t.exists() and not t.is_dir():
+            raise OSError(errno.ENOTDIR, "exists and is not a folder", str(t))
+        parent = t.parent if str(t.parent) else Path(".")
+        parent.mkdir(parents=True, exist_ok=True)
+        try:
+            self.stage = Path(tempfile.mkdtemp(prefix=f".{t.name}.", dir=parent))
+        except OSError as exc:
+            raise OSError(exc.errno, exc.strerror, str(t)) from None
+        return self.stage
+
+    def __exit__(self, exc_type, exc, tb) -> None:
+        import shutil
+
+        try:
+            if exc_type is None:
+                self.target.mkdir(parents=True, exist_ok=True)
+                for f in sorted(self.stage.rglob("*")):
+                    if f.is_file():
+                        dest = self.target / f.relative_to(self.stage)
+                        _check_target(dest)
+                        dest.parent.mkdir(parents=True, exist_ok=True)
+                        os.replace(f, dest)
+        finally:
+            shutil.rmtree(self.stage, ignore_errors=True)
+
+
+def check_writable(path: str | os.PathLike[str], folder: bool = False) -> None:
+    """Fail now, before any work, when ``path`` (a file, or a ``folder``) cannot be written:
+    its folder (or the nearest existing ancestor) must take a new file."""
+    import errno
+
+    p = Path(path)
+    if folder:
+        if p.exists() and not p.is_dir():
+            raise OSError(errno.ENOTDIR, "exists and is not a folder", str(p))
+        base = p
+    else:
+        _check_target(p)
+        if p.is_dir():
+            raise OSError(errno.EISDIR, "is a folder", str(p))
+        base = p.parent if str(p.parent) else Path(".")
+    while not base.exists():
+        base = base.parent if str(base.parent) != str(base) else Path(".")
+        if str(base) in ("", "."):
+            base = Path(".")
+            break
+    if not base.is_dir():
+        raise OSError(errno.ENOTDIR, f"{base} is not a folder", str(p))
+    if not os.access(base, os.W_OK | os.X_OK):
+        raise OSError(errno.EACCES, "cannot be written (permission denied)", str(p))

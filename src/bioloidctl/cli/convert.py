@@ -8,6 +8,7 @@ from typing import Optional
 import typer
 
 from ..errors import UsageError
+from ..fileio import check_writable
 from ..kinematics import tree_of
 from ..model import pose as posemod
 from . import options as opt
@@ -53,6 +54,7 @@ def convert_command(
         raise UsageError(
             f"unknown markers {', '.join(sorted(bad))}; use frames,joints,skeleton or none", where="--markers"
         )
+    check_writable(out)
     robot = opt.load_model(model, limits)
     if not out.parent.exists():
         out.parent.mkdir(parents=True, exist_ok=True)  # as workspace -o does

@@ -9,6 +9,7 @@ from typing import Any, Optional
 import typer
 
 from ..errors import UsageError
+from ..fileio import check_writable
 from ..model import pose as posemod
 from . import options as opt
 from .common import emit_json, emit_jsonl, handle_errors, stdout_console, warn
@@ -66,6 +67,8 @@ def pose_cmd(
     from ..sim import jobs
 
     _seconds(seconds, "--seconds", 0.01, 600)
+    if out is not None:
+        check_writable(out, folder=True)
     robot = opt.load_model(model, limits, masses)
     q = opt.single_pose(robot, angles, positions, pose)
     if q is None:
@@ -141,6 +144,8 @@ def motion_cmd(
     _start(start, True)
     if not page and not all_pages:
         raise UsageError("give --page N (one or more) or --all-pages")
+    if out is not None:
+        check_writable(out, folder=True)
     robot = opt.load_model(model, limits, masses)
     job_list: list[jobs.Job] = []
     for f in files:

@@ -106,6 +106,15 @@ def walk_command(
         preview_s=preview,
         settle_s=settle,
     )
+    from ..fileio import check_writable
+
+    for o in out:  # every output named and writable before the walk is computed
+        if o.suffix.lower() not in (".mtn", ".glb", ".gltf", ".jsonl", ".csv", ".json", ""):
+            raise UsageError(
+                f"unknown output type {o.suffix.lower()!r}; use .mtn, .glb, .gltf, .jsonl, .csv, .json or a folder",
+                where="-o",
+            )
+        check_writable(o, folder=o.suffix == "")
     robot = opt.load_model(model, limits, masses)
     w = W.generate(robot, params)
     files: list[str] = []

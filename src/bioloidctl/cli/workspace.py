@@ -11,6 +11,7 @@ import numpy as np
 import typer
 
 from ..errors import UsageError
+from ..fileio import check_writable
 from ..kinematics import tree_of
 from ..kinematics import workspace as W
 from ..kinematics.chains import LENGTHS
@@ -160,6 +161,7 @@ def workspace_command(
         raise UsageError("--samples must be positive")
     if chunk <= 0:
         raise UsageError("--chunk must be positive")
+    check_writable(out, folder=True)  # before the sweep, not after it
     robot = opt.load_model(model, limits)
     from ..model import builtin
 

@@ -12,7 +12,7 @@ from typing import Any
 
 import numpy as np
 
-from ..fileio import write_atomic
+from ..fileio import StagedDir, write_atomic
 from .walk import Walk
 
 #: the walk pages' compliance level for the leg servos (slope 2**3 = 8): the stiff position servo
@@ -65,18 +65,18 @@ def write_glb(w: Walk, path: str | os.PathLike[str], fps: float = 30.0) -> None:
 def write_report(w: Walk, out_dir: str | os.PathLike[str], tol_deg: float = 0.5) -> list[str]:
     """``report.json``, ``report.md``, ``zmp.png`` (top view), ``timeline.png``, ``walk.jsonl``,
     ``walk.mtn`` and ``walk.glb`` in ``out_dir``."""
-    d = Path(out_dir)
-    d.mkdir(parents=True, exist_ok=True)
-    info = write_mtn(w, d / "walk.mtn", tol_deg)
-    summary = {**w.summary, "mtn": info}
-    write_atomic(d / "walk.jsonl", "".join(json.dumps(r) + "\n" for r in w.records()).encode())
-    write_glb(w, d / "walk.glb")
-    _top_view(w, d / "zmp.png")
-    _timeline(w, d / "timeline.png")
-    write_atomic(d / "report.json", (json.dumps(summary, indent=1) + "\n").encode())
-    write_atomic(d / "report.md", _markdown(w, summary).encode())
+    final = Path(out_dir)
+    with StagedDir(final) as d:  # every file of the report appears together, or none does
+        info = write_mtn(w, d / "walk.mtn", tol_deg)
+        summary = {**w.summary, "mtn": info}
+        write_atomic(d / "walk.jsonl", "".join(json.dumps(r) + "\n" for r in w.records()).encode())
+        write_glb(w, d / "walk.glb")
+        _top_view(w, d / "zmp.png")
+        _timeline(w, d / "timeline.png")
+        write_atomic(d / "report.json", (json.dumps(summary, indent=1) + "\n").encode())
+        write_atomic(d / "report.md", _markdown(w, summary).encode())
     names = ("report.json", "report.md", "zmp.png", "timeline.png", "walk.jsonl", "walk.mtn", "walk.glb")
-    return [str(d / n) for n in names]
+    return [str(final / n) for n in names]
 
 
 def _markdown(w: Walk, s: dict[str, Any]) -> str:

@@ -25,7 +25,7 @@ from xml.sax.saxutils import quoteattr
 
 import numpy as np
 
-from ..fileio import write_atomic
+from ..fileio import write_many
 from ..kinematics.balance import ground_pose
 from ..kinematics.tree import TreeKinematics
 from ..model import pose as posemod
@@ -336,12 +336,8 @@ def write(robot: Robot, tree: TreeKinematics, path: str | os.PathLike[str], mesh
     mesh_dir = f"{p.stem}_meshes" if mesh_for is not None else None
     text, files = dumps(robot, tree, mesh_dir, mesh_for)
     scene = p.parent / ("scene.xml" if p.name != "scene.xml" else f"{p.stem}_scene.xml")
-    if files:
-        (p.parent / mesh_dir).mkdir(parents=True, exist_ok=True)
-    for rel, data in files.items():
-        write_atomic(p.parent / rel, data)
-    write_atomic(p, text.encode("utf-8"))
-    write_atomic(scene, scene_xml(p.name).encode("utf-8"))
+    items = [(p.parent / rel, data) for rel, data in files.items()]
+    write_many(items + [(p, text.encode("utf-8")), (scene, scene_xml(p.name).encode("utf-8"))])
     return [str(p), str(scene)] + [str(p.parent / r) for r in files]
 
 

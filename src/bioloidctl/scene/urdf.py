@@ -10,7 +10,7 @@ from xml.sax.saxutils import quoteattr
 
 import numpy as np
 
-from ..fileio import write_atomic
+from ..fileio import write_many
 from ..kinematics.tree import TreeKinematics
 from ..model.robot import Robot
 from .links import COMMUNITY, merged_visual, structure
@@ -127,10 +127,8 @@ def write(robot: Robot, tree: TreeKinematics, path: str | os.PathLike[str], **kw
     p = Path(path)
     mesh_dir = f"{p.stem}_meshes"
     text, files = dumps(robot, tree, mesh_dir, **kw)
-    (p.parent / mesh_dir).mkdir(parents=True, exist_ok=True)
-    for rel, data in files.items():
-        write_atomic(p.parent / rel, data)
-    write_atomic(p, text.encode("utf-8"))
+    # the meshes first, the .urdf that names them last: all or nothing
+    write_many([(p.parent / rel, data) for rel, data in files.items()] + [(p, text.encode("utf-8"))])
     return [str(p)] + [str(p.parent / r) for r in files]
 
 

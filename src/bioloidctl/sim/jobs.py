@@ -12,7 +12,7 @@ from typing import Any
 import numpy as np
 
 from ..errors import SimulationError
-from ..fileio import write_atomic
+from ..fileio import StagedDir, write_atomic
 from ..model import pose as posemod
 from ..model.robot import Robot
 from ..motion import playback
@@ -114,14 +114,15 @@ def write_outputs(robot: Robot, res: SimResult, out_dir: str | os.PathLike[str],
     """``<stem>.json`` (the report), ``<stem>.jsonl`` (the trajectory), ``<stem>.png`` (tilt,
     pelvis height and ZMP margin over time) and ``<stem>.glb`` (what the physics did, root
     motion included) in ``out_dir``."""
-    d = Path(out_dir)
-    d.mkdir(parents=True, exist_ok=True)
-    paths = [d / f"{stem}.{ext}" for ext in ("json", "jsonl", "png", "glb")]
-    write_atomic(paths[0], (json.dumps(res.report, indent=1) + "\n").encode())
-    write_atomic(paths[1], "".join(json.dumps(r) + "\n" for r in res.records()).encode())
-    plot(res, paths[2])
-    animation(robot, res, paths[3])
-    return [str(p) for p in paths]
+    final = Path(out_dir)
+    names = [f"{stem}.{ext}" for ext in ("json", "jsonl", "png", "glb")]
+    with StagedDir(final) as d:  # the four files appear together, or none does
+        paths = [d / n for n in names]
+        write_atomic(paths[0], (json.dumps(res.report, indent=1) + "\n").encode())
+        write_atomic(paths[1], "".join(json.dumps(r) + "\n" for r in res.records()).encode())
+        plot(res, paths[2])
+        animation(robot, res, paths[3])
+    return [str(final / n) for n in names]
 
 
 def plot(res: SimResult, path: Path) -> None:
