@@ -94,9 +94,13 @@ def test_mtn_reader_noise(data):
         pass
 
 
+def _containers(children):
+    return st.one_of(st.lists(children, max_size=4), st.dictionaries(st.text(max_size=4), children, max_size=4))
+
+
 json_values = st.recursive(
     st.none() | st.booleans() | st.integers(-(10**20), 10**20) | st.floats() | st.text(max_size=5),
-    lambda inner: st.lists(inner, max_size=4) | st.dictionaries(st.text(max_size=4), inner, max_size=4),
+    _containers,
     max_leaves=20,
 )
 pose_like = st.fixed_dictionaries(

@@ -23,10 +23,31 @@ from .workspace import workspace_command
 
 _HELP = dict(COMMANDS)
 
+
+def _no_bool_metavar() -> None:
+    """This typer prints ``<bool>`` beside every flag (``--help <bool>``): a flag takes no value,
+    so its help shows none. (A display fix only; parsing is untouched.)"""
+    from typer import core
+
+    show = core.TyperOption.display_type
+    if getattr(show, "_bioloidctl", False):
+        return
+
+    def display_type(self, ctx):
+        if getattr(self, "is_flag", False):
+            return ""
+        return show(self, ctx)
+
+    display_type._bioloidctl = True  # type: ignore[attr-defined]
+    core.TyperOption.display_type = display_type  # type: ignore[method-assign]
+
+
+_no_bool_metavar()
+
 app = typer.Typer(
     name="bioloidctl",
     help=ROOT_HELP,
-    add_completion=False,
+    add_completion=True,
     no_args_is_help=True,
     pretty_exceptions_enable=False,
     context_settings={"help_option_names": ["-h", "--help"]},

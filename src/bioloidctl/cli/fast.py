@@ -49,8 +49,10 @@ def root_help() -> str:
         ROOT_HELP,
         "",
         "Options:",
-        "  --version   Print the version.",
-        "  -h, --help  Show this message and exit.",
+        "  --version             Print the version.",
+        "  --install-completion  Install completion for the current shell.",
+        "  --show-completion     Show completion for the current shell, to copy it or customize the installation.",
+        "  -h, --help            Show this message and exit.",
         "",
         "Commands:",
     ]
@@ -222,8 +224,8 @@ def _fk(args: list[str]) -> bool:
 
 def serve_fast(argv: list[str]) -> bool:
     """Handle ``argv`` here when this module can; ``False``: the typer app must."""
-    if os.environ.get("BIOLOIDCTL_NO_FAST"):
-        return False
+    if os.environ.get("BIOLOIDCTL_NO_FAST") or os.environ.get("_BIOLOIDCTL_COMPLETE"):
+        return False  # off, or the shell asking typer for completions
     if not argv or argv in (["--help"], ["-h"]):
         sys.stdout.write(root_help())
         return True

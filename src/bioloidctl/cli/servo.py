@@ -180,6 +180,14 @@ def read_cmd(
         rows.append(row)
     if _fmt(ctx, fmt) is InfoFormat.json:
         emit_json({"servos": rows})
+    elif reg == "all":  # one row a register, one column a servo: readable at 80 columns
+        t = Table(show_edge=False, header_style="bold")
+        t.add_column("register")
+        for row in rows:
+            t.add_column(f"id {row['id']}", justify="right")
+        for r in regs:
+            t.add_row(r.name, *[str(row.get(r.name, "-")) for row in rows])
+        stdout_console().print(t)
     else:
         _table(rows, ["id"] + [r.name for r in regs] + (["error"] if failed else []))
     if failed:

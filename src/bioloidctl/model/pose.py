@@ -219,7 +219,10 @@ def from_record(robot: Robot, record: object, where: str) -> np.ndarray:
         val = record[key]
         if not isinstance(val, str):
             raise UsageError('"pose" must be a name such as "init"', where=where)
-        return named_pose(robot, val)
+        try:
+            return named_pose(robot, val)
+        except UsageError as exc:  # the line is what is wrong, not an option
+            raise UsageError(exc.message, where=where) from None
     return _record_values(robot, record, key, where)
 
 
