@@ -13,7 +13,8 @@ import pytest
 
 from conftest import ROOT, data_file, run
 
-#: docs whose indented ``bioloidctl …`` lines are all run (the others are to follow: #18)
+#: docs whose indented ``bioloidctl …`` lines run from the repository root (README.md and
+#: docs/commands.md run in a scratch folder: test_every_example_of_the_readme_and_commands_runs)
 RUN_ALL = ["mass.md", "simulation.md", "walk.md", "viewer.md"]
 
 
@@ -70,3 +71,98 @@ def test_the_simulation_table_is_what_sim_finds():
         assert row[3].startswith("fell") == rep["fell"], (row, rep["fell"])
         tx, ty = (float(v) for v in row[5].split(","))
         assert abs(tx - rep["travel_mm"][0]) < 25 and abs(ty - rep["travel_mm"][1]) < 25, (row, rep["travel_mm"])
+
+
+# -- README.md and docs/commands.md: every example, in order, in a scratch folder ----------------
+SCRATCH_DOCS = ["README.md", "docs/commands.md"]
+BROKEN_RBT = """<?xml version="1.0" encoding="utf-8"?>
+<RobotInfo>
+  <General>
+    <Name>broken</Name>
+    <Motor id="1" model="AX-12+" init="512"></Motor>
+    <Mirror>
+      <Right>1</Right>
+      <Left>7</Left>
+    </Mirror>
+  </General>
+  <Object3D>
+    <Part name="body" T="1 0 0 0 0 1 0 0 0 0 1 0">
+      <Part name="ax-12" id="1" T="1 0 0 0 0 1 0 0 0 0 1"></Part>
+    </Part>
+  </Object3D>
+</RobotInfo>
+"""
+
+
+def scratch_examples(rel: str) -> list[str]:
+    """Indented ``bioloidctl …`` lines (``$ `` prompts dropped); ``usage:`` lines are synopses."""
+    text = (ROOT / rel).read_text(encoding="utf-8")
+    return [m.group(2) for m in re.finditer(r"^    (\$ )?(bioloidctl .+)$", text, flags=re.M)]
+
+
+def _fixtures(d) -> None:
+    import shutil
+
+    mtn = data_file("motions/bio_prm_humanoidtypea_en.mtn")
+    for name in ("bio_prm_humanoidtypea_en.mtn", "my.mtn"):
+        shutil.copy(mtn, d / name)
+    for name in ("my.rbt", "my_robot.rbt"):
+        shutil.copy(ROOT / "examples" / "rbt" / "premium_humanoid_a.rbt", d / name)
+    (d / "broken.rbt").write_text(BROKEN_RBT)
+    (d / "poses.jsonl").write_text('{"pose": "init"}\n{"angles_deg": {"13": -60}}\n')
+    (d / "parts").mkdir()
+    (d / "examples").symlink_to(ROOT / "examples")
+
+
+def test_every_example_of_the_readme_and_commands_runs(tmp_path):
+    """Each example runs as written, in order (later ones use what earlier ones wrote), from a
+    folder holding the files the examples name; exit 0 unless the example says ``# exit N``.
+    ``servo emulate`` is started in the background (its pty replaces /dev/pts/3 in the examples
+    after it) and ``view`` is stopped after 2 s (both serve until Ctrl-C)."""
+    _fixtures(tmp_path)
+    env = dict(os.environ, COLUMNS="200", PATH=f"{os.path.dirname(sys.executable)}:{os.environ.get('PATH', '')}")
+    background: list[subprocess.Popen] = []
+    pty = None
+    ran = 0
+    try:
+        for rel in SCRATCH_DOCS:
+            for ex in scratch_examples(rel):
+                cmd, _, comment = ex.partition(" #")
+                cmd = cmd.strip()
+                if cmd.endswith("&"):
+                    cmd = cmd[:-1].strip()
+                if cmd.startswith("bioloidctl servo emulate"):
+                    proc = subprocess.Popen(
+                        ["bash", "-c", f"exec {cmd}"], cwd=tmp_path, env=env, stdout=subprocess.PIPE, text=True
+                    )
+                    background.append(proc)
+                    pty = proc.stdout.readline().strip()
+                    assert pty.startswith("/dev/"), (ex, pty)
+                    ran += 1
+                    continue
+                if pty:
+                    cmd = cmd.replace("/dev/pts/3", pty)
+                if cmd.startswith("bioloidctl view") and "--seconds" not in cmd:
+                    cmd += " --seconds 2 --http-port 0"
+                m = re.search(r"exit (\d+)", comment)
+                want = int(m.group(1)) if m else 0
+                proc = subprocess.run(
+                    ["bash", "-o", "pipefail", "-c", cmd],
+                    cwd=tmp_path,
+                    capture_output=True,
+                    text=True,
+                    timeout=300,
+                    env=env,
+                )
+                assert proc.returncode == want, (rel, ex, proc.stderr[-2000:])
+                assert "Traceback" not in proc.stderr, (rel, ex, proc.stderr[-2000:])
+                if "validate broken.rbt" in cmd:  # the output the docs show
+                    shown = (ROOT / rel).read_text(encoding="utf-8")
+                    for line in proc.stdout.splitlines():
+                        assert f"    {line}" in shown, line
+                ran += 1
+    finally:
+        for p in background:
+            p.terminate()
+            p.wait(timeout=10)
+    assert ran >= 60
