@@ -294,3 +294,40 @@ def test_vrml_has_a_viewpoint_and_stands_on_y0(tmp_path, cli):
 
     pos = [float(v) for v in re.search(r'Viewpoint \{ position (\S+) (\S+) (\S+) fieldOfView', head).groups()]
     assert pos[2] > 0.3 and 0.05 < pos[1] < 0.3  # in front of the robot (+Z), at mid height
+
+
+@pytest.mark.parametrize("cad", ["AX-12A.igs", "AX-12A.stp"])
+def test_a_single_part_converts_with_its_frame(cli, tmp_path, cad):
+    """The report's own pipeline: one IGES/STEP part to VRML (and glTF) with its frame marker."""
+    src = data_file(f"cad/{cad}")
+    wrl, glb = tmp_path / "part.wrl", tmp_path / "part.glb"
+    r = cli("convert", str(src), "-o", str(wrl), "--frame", "0 0 20 0 0 90")
+    assert r.code == 0, r.err
+    rec = json.loads(r.out)
+    assert rec["extents_mm"][:2] == [32.0, 50.0] and rec["faces"] > 1000  # the AX-12A: 32 × 50 mm
+    text = wrl.read_text()
+    assert f'title "bioloidctl part {cad}"' in text and "units: metres" in text and "Viewpoint" in text
+    assert text.count("IndexedFaceSet") >= 4  # the part and its x, y, z markers
+    tool = shutil.which("tovrmlx3d")
+    if tool:
+        v = subprocess.run([tool, str(wrl)], capture_output=True, text=True, timeout=120)
+        assert v.returncode == 0 and v.stderr.strip() == "", v.stderr[:500]
+    r = cli("convert", str(src), "-o", str(glb))
+    assert r.code == 0, r.err
+    doc = glb_json(glb.read_bytes())
+    assert any("frame" in (n.get("name") or "") for n in doc["nodes"])
+    issues = validate_gltf(glb)
+    assert issues["numErrors"] == 0, issues
+
+
+def test_single_part_errors(cli, tmp_path):
+    src = data_file("cad/AX-12A.stp")
+    for args, what in (
+        ([str(src), "-o", str(tmp_path / "p.urdf")], "a single part converts to"),
+        ([str(tmp_path / "none.igs"), "-o", str(tmp_path / "p.wrl")], "no such file"),
+        ([str(src), "-o", str(tmp_path / "p.wrl"), "--frame", "1 2 3"], "expected 6 numbers"),
+        (["-o", str(tmp_path / "p.wrl"), "--frame", "0 0 0 0 0 0"], "single part"),
+    ):
+        r = cli("convert", *args)
+        assert r.code == 2 and what in r.err, (args, r.err)
+        assert not list(tmp_path.iterdir())

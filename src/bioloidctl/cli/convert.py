@@ -19,6 +19,9 @@ FORMATS = (".glb", ".gltf", ".wrl", ".urdf", ".xml", ".png")
 
 @handle_errors
 def convert_command(
+    part: Optional[Path] = typer.Argument(
+        None, help="A single part file (.igs, .stp, .stl, …) to convert instead of a robot.", show_default=False
+    ),
     out: Path = typer.Option(
         ..., "-o", "--out", help="Output file: .glb, .gltf, .wrl, .urdf, .xml (MJCF, with scene.xml) or .png."
     ),
@@ -37,11 +40,30 @@ def convert_command(
     strict: bool = typer.Option(False, "--strict", help="A missing part mesh is an error (else a stand-in)."),
     view: str = typer.Option("iso", "--view", help="PNG: front, side, iso or top."),
     no_cache: bool = typer.Option(False, "--no-cache", help="Do not use the cache of tessellated parts."),
+    frame: Optional[str] = typer.Option(
+        None, "--frame", help='A single part: where to place its frame, "x y z pitch roll yaw" (mm, deg).'
+    ),
 ) -> None:
     """Convert a model (default: the built-in one, stand-in parts) into one posed robot scene, or
     into a robot description: URDF (.urdf) or MuJoCo MJCF (.xml, with a scene.xml beside it that
-    includes it; the MJCF stands at the init pose, the URDF at zero)."""
+    includes it; the MJCF stands at the init pose, the URDF at zero).
+
+    With a PART file: that one part (IGES, STEP, STL; millimetres) with its frame marker, placed
+    by --frame, as .glb/.gltf (metres, +Y up), .wrl (metres, WorldInfo says so) or .png.
+
+    Examples:
+
+      bioloidctl convert -o robot.glb
+
+      bioloidctl convert AX-12A.igs -o ax12.wrl --frame "0 0 20 0 0 90"
+    """
     from ..scene import compose as C
+
+    if part is not None:
+        _convert_part(part, out, frame, tolerance, view, not no_cache, color, transparency)
+        return
+    if frame is not None:
+        raise UsageError("--frame places a single part: give the part file first", where="--frame")
 
     ext = out.suffix.lower()
     if ext not in FORMATS:
@@ -100,3 +122,51 @@ def convert_command(
 
         preview.write_png(scene, out, view)
     emit_json({"output": str(out), "nodes": len(scene.nodes), "bytes": out.stat().st_size})
+
+
+def _convert_part(part: Path, out: Path, frame, tolerance: float, view: str, use_cache: bool, color, transparency):
+    import numpy as np
+
+    from ..kinematics import pry_to_matrix
+    from ..scene import compose as C
+    from .common import parse_numbers
+
+    ext = out.suffix.lower()
+    if ext not in (".glb", ".gltf", ".wrl", ".png"):
+        raise UsageError(f"a single part converts to .glb, .gltf, .wrl or .png, not {ext or out.name!r}", where="-o")
+    if not part.is_file():
+        raise UsageError("no such file", where=str(part))
+    if not tolerance > 0:
+        raise UsageError("--tolerance must be positive")
+    T = np.eye(4)
+    if frame is not None:
+        v = parse_numbers(frame, "--frame", (6,))
+        T[:3, :3] = pry_to_matrix(np.radians(v[3:]))
+        T[:3, 3] = v[:3]
+    check_writable(out)
+    scene = C.part_scene(str(part), tolerance, T, use_cache)
+    scene.colors.update(dict(C.parse_color(c) for c in color))
+    scene.transparency.update(dict(C.parse_transparency(t) for t in transparency))
+    out.parent.mkdir(parents=True, exist_ok=True)
+    if ext in (".glb", ".gltf"):
+        from ..scene import gltf
+
+        gltf.write(scene, out)
+    elif ext == ".wrl":
+        from ..scene import vrml
+
+        vrml.write(scene, out)
+    else:
+        from ..scene import preview
+
+        preview.write_png(scene, out, view)
+    mesh = scene.nodes[0].mesh
+    emit_json(
+        {
+            "output": str(out),
+            "part": str(part),
+            "faces": len(mesh.faces),
+            "extents_mm": [round(float(x), 3) for x in np.ptp(mesh.vertices, axis=0)],
+            "bytes": out.stat().st_size,
+        }
+    )

@@ -66,6 +66,7 @@ class Scene:
     #: the floor under the robot at the composed pose, z in the .rbt world (mm); viewers' frames
     #: put it at their ground plane
     ground_z_mm: float | None = None
+    title: str = "bioloidctl robot"
 
     def add(self, node: Node) -> int:
         self.nodes.append(node)
@@ -244,6 +245,27 @@ def skeleton_segments(tree: TreeKinematics, q_deg: np.ndarray) -> np.ndarray:
         if name in ("r_hand", "l_hand", "r_foot", "l_foot") and fr.part >= 0:
             segs.append([world[fr.part][:3, 3], (world[fr.part] @ fr.offset)[:3, 3]])
     return np.asarray(segs).reshape(-1, 2, 3)
+
+
+def part_scene(
+    path: str, tolerance_mm: float = 0.1, T_world_part: np.ndarray | None = None, use_cache: bool = True
+) -> Scene:
+    """One part file (IGES, STEP, STL, …; millimetres) as a scene: the part placed at
+    ``T_world_part`` ``(4, 4)`` (default: its own frame at the origin) with its frame marker,
+    the report's red-green-blue triad, and the floor under its lowest point."""
+    from pathlib import Path
+
+    mesh = load_file(path, tolerance_mm, use_cache)
+    T = np.eye(4) if T_world_part is None else np.asarray(T_world_part, dtype=np.float64)
+    scene = Scene(title=f"bioloidctl part {Path(path).name}")
+    idx = scene.add(Node(Path(path).stem, -1, T, mesh, "torso"))
+    size = float(np.ptp(mesh.vertices, axis=0).max()) if len(mesh.vertices) else 30.0
+    fidx = scene.add(Node("frame", idx, np.eye(4), None, "frames"))
+    for k, (m, col) in enumerate(_triad(max(10.0, 0.6 * size), max(0.4, 0.02 * size))):
+        scene.add(Node(f"frame {'xyz'[k]}", fidx, np.eye(4), m, "frames", color=col))
+    v = mesh.vertices @ T[:3, :3].T + T[:3, 3] if len(mesh.vertices) else T[None, :3, 3]
+    scene.ground_z_mm = float(v[:, 2].min())
+    return scene
 
 
 def merged_world_mesh(scene: Scene, groups: set[str] | None = None) -> tuple[Mesh, list[tuple[float, float, float]]]:

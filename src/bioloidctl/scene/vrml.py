@@ -50,6 +50,10 @@ def _f(x: float) -> str:
 R_VRML_WORLD = np.array([[0.0, 1.0, 0.0], [0.0, 0.0, 1.0], [1.0, 0.0, 0.0]])
 
 
+def _vrml_text(t: str) -> str:
+    return t.replace("\\", "\\\\").replace('"', '\\"')
+
+
 def _frame_view(scene: Scene) -> tuple[list[str], str, str]:
     """The header lines (WorldInfo, NavigationInfo, a Viewpoint that frames the robot) and the
     wrapper Transform's translation and rotation."""
@@ -75,7 +79,7 @@ def _frame_view(scene: Scene) -> tuple[list[str], str, str]:
     head = [
         "#VRML V2.0 utf8",
         "# bioloidctl: posed robot, metres, +Y up, the robot facing +Z, its soles on y = 0",
-        'WorldInfo { title "bioloidctl robot" info [ "units: metres (the model is in millimetres)" ] }',
+        f'WorldInfo {{ title "{_vrml_text(scene.title)}" info [ "units: metres (the model is in millimetres)" ] }}',
         'NavigationInfo { type [ "EXAMINE" "ANY" ] headlight TRUE }',
         f'Viewpoint {{ position {_f(c[0])} {_f(c[1])} {_f(c[2] + dist)} fieldOfView {_f(fov)} description "front" }}',
         f"Viewpoint {{ position {_f(c[0] + dist)} {_f(c[1])} {_f(c[2])} orientation 0 1 0 1.570796 "
