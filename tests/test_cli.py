@@ -253,7 +253,7 @@ def test_unwritable_output_is_one_line(cli, tmp_path):
     blocker = tmp_path / "file"
     blocker.write_text("x")  # a path through a regular file cannot become a folder
     r = cli("convert", "-o", str(blocker / "dir" / "x.glb"))
-    assert r.code == 1 and r.out == "" and ("Not a directory" in r.err or "File exists" in r.err)
+    assert r.code == 1 and r.out == "" and ("is not a folder" in r.err or "Not a directory" in r.err)
     assert len(r.err.strip().splitlines()) == 1 and "Traceback" not in r.err
 
 
