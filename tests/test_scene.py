@@ -235,24 +235,35 @@ def test_convert_errors(cli, tmp_path, args, needle):
     assert list(tmp_path.iterdir()) == []
 
 
-def test_motion_export_is_valid(cli, tmp_path):
+def _accessor(doc: dict, data: bytes, i: int) -> np.ndarray:
+    a = doc["accessors"][i]
+    bv = doc["bufferViews"][a["bufferView"]]
+    n = {"SCALAR": 1, "VEC3": 3, "VEC4": 4}[a["type"]]
+    start = 20 + struct.unpack("<I", data[12:16])[0] + 8 + bv.get("byteOffset", 0) + a.get("byteOffset", 0)
+    return np.frombuffer(data, "<f4", a["count"] * n, start).reshape(a["count"], n)
+
+
+def test_motion_export_is_one_continuous_animation_with_root_motion(cli, tmp_path):
     out = tmp_path / "walk.glb"
-    r = cli(
-        "motion",
-        "export",
-        str(data_file("motions/bio_prm_humanoidtypea_en.mtn")),
-        "--page",
-        "32",
-        "--markers",
-        "frames",
-        "-o",
-        str(out),
-    )
+    mtn_file = str(data_file("motions/bio_prm_humanoidtypea_en.mtn"))
+    r = cli("motion", "export", mtn_file, "--page", "32", "--markers", "frames", "-o", str(out))
     assert r.code == 0, r.err
     d = json.loads(r.out)
-    assert d["animations"][0] == "page 32 F_S_L" and len(d["animations"]) >= 2
+    assert d["animations"] == ["page 32 F_S_L (+ 5 linked)"] and d["root_motion"] and d["duration_s"][0] > 1.0
+    data = out.read_bytes()
+    doc = glb_json(data)
+    (anim,) = doc["animations"]
+    moved = [c for c in anim["channels"] if c["target"]["path"] == "translation"]
+    assert moved  # the root travels: root motion
+    s = anim["samplers"][moved[0]["sampler"]]
+    tr = _accessor(doc, data, s["output"])
+    assert np.abs(tr - tr[0]).max() > 0.003  # metres: the robot moves over the floor
+    assert validate_gltf(out)["numErrors"] == 0
+    # --fixed-base: the torso stays; --per-page: one more animation a page played
+    r = cli("motion", "export", mtn_file, "--page", "32", "--fixed-base", "--per-page", "-o", str(out))
+    d = json.loads(r.out)
+    assert r.code == 0 and not d["root_motion"] and d["animations"][1] == "page 32 F_S_L" and len(d["animations"]) == 7
     doc = glb_json(out.read_bytes())
-    assert len(doc["animations"]) == len(d["animations"])
     assert all(c["target"]["path"] == "rotation" for a in doc["animations"] for c in a["channels"])
     issues = validate_gltf(out)
     assert issues["numErrors"] == 0, issues["messages"][:5]

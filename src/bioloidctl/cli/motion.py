@@ -28,6 +28,7 @@ from .common import (
     handle_errors,
     parse_list,
     stdout_console,
+    warn,
 )
 
 motion_app = typer.Typer(
@@ -412,47 +413,88 @@ def export_cmd(
     out: Path = typer.Option(..., "-o", "--out", help="Output .glb or .gltf."),
     rate: float = typer.Option(30.0, "--rate", help="Key frames per second."),
     follow: bool = typer.Option(True, "--follow/--no-follow", help="Also the pages linked by next (once each)."),
+    per_page: bool = typer.Option(False, "--per-page", help="Also one animation per page played, named by page."),
+    fixed_base: bool = typer.Option(
+        False, "--fixed-base", help="Keep the torso fixed in the air (default: the stance foot stays planted)."
+    ),
     markers: str = typer.Option("none", "--markers", help="frames,joints (they move with the parts) or none."),
     model: Optional[Path] = opt.ModelOpt,
     limits: Optional[Path] = opt.LimitsOpt,
 ) -> None:
-    """The model animated by the page(s): one glTF animation per page, valid glTF 2.0."""
-    from ..kinematics import tree_of
+    """The model animated by the page(s), valid glTF 2.0: for each page asked, one continuous
+    animation over it and its linked pages (--follow), played as the controller plays them
+    (motion fk's interpolation), with root motion — the robot walks over the floor on its stance
+    foot — unless --fixed-base; --per-page adds one animation per page played."""
+    import math
+
+    from ..kinematics import balance, mass_of, tree_of
     from ..scene import gltf
-    from ..scene.animate import joint_animation
+    from ..scene.animate import joint_animation, with_root_motion
     from ..scene.compose import compose
 
     if out.suffix.lower() not in (".glb", ".gltf"):
         raise UsageError("the output must be .glb or .gltf", where="-o")
-    if rate <= 0 or rate > 1000:
+    if not (math.isfinite(rate) and 0 < rate <= 1000):
         raise UsageError(f"--rate {rate} must be in (0, 1000]")
     mk = set() if markers.strip() == "none" else {m.strip() for m in markers.split(",") if m.strip()}
     if mk - {"frames", "joints"}:
         raise UsageError("--markers takes frames,joints or none (the skeleton cannot move)", where="--markers")
     robot = opt.load_model(model, limits)
     m = mtn.load(path)
-    pages = []
-    for n in checkmod.page_list(m, page):
-        for p in playback.sequence(m, n, follow)[0]:
-            if p.number not in {q.number for q in pages}:
-                pages.append(p)
-    if not any(p.steps for p in pages):
-        raise UsageError(f"page {page} has no steps", where=str(path))
     tree = tree_of(robot)
-    first = np.array(next(p for p in pages if p.steps).steps[0].positions, dtype=float)
+    if not any(p.motor_id is not None for p in tree.parts):
+        raise UsageError("the model has no motor parts to animate", where=str(model or "model"))
+    starts = checkmod.page_list(m, page)
+    sequences = []
+    for n in starts:
+        pages = [p for p in playback.sequence(m, n, follow)[0] if p.steps]
+        if not pages:
+            raise UsageError(f"page {n} has no steps", where=str(path))
+        sequences.append((n, pages))
+    rooted = not fixed_base and bool(balance.feet_of(tree))
+    if not fixed_base and not rooted:
+        warn("the model has no feet: the torso stays fixed (as --fixed-base)")
+    first = np.array(sequences[0][1][0].steps[0].positions, dtype=float)
     scene = compose(robot, tree, playback.model_angles(robot.motor_ids, first[None])[0], markers=mk)
-    anims = []
-    start = None
-    for p in pages:
-        if not p.steps:
-            continue
-        segs = playback.schedule([p], start)
-        t, pos, _, _ = playback.sample(segs, rate)
+    mass = mass_of(robot) if rooted else None
+
+    def animate(name: str, pages) -> object:
+        t, pos, _, _ = playback.sample(playback.schedule(pages), rate)
         q = playback.model_angles(robot.motor_ids, pos)
-        anims.append(joint_animation(scene, tree, f"page {p.number} {p.name}".strip(), t, q))
-        start = np.array(p.steps[-1].positions, dtype=float)
+        anim = joint_animation(scene, tree, name, t, q)
+        if rooted:
+            anim = with_root_motion(anim, scene, balance.trajectory(tree, mass, t, q).T_ground_world)
+        return anim
+
+    anims = []
+    for n, pages in sequences:
+        p0 = pages[0]
+        more = f" (+ {len(pages) - 1} linked)" if len(pages) > 1 else ""
+        anims.append(animate(f"page {n} {p0.name}".strip() + more, pages))
+    if per_page:
+        seen = set()
+        for _n, pages in sequences:
+            for p in pages:
+                if p.number not in seen:
+                    seen.add(p.number)
+                    anims.append(animate(f"page {p.number} {p.name}".strip(), [p]))
+    if rooted:  # the still scene shows the first animation's first frame
+        a0 = anims[0]
+        for idx, node in enumerate(scene.nodes):
+            if node.parent < 0 and idx in a0.translations:
+                node.T = node.T.copy()
+                node.T[:3, :3] = a0.rotations[idx][0]
+                node.T[:3, 3] = a0.translations[idx][0]
     gltf.write(scene, out, anims)
-    emit_json({"output": str(out), "animations": [a.name for a in anims], "bytes": out.stat().st_size})
+    emit_json(
+        {
+            "output": str(out),
+            "animations": [a.name for a in anims],
+            "root_motion": rooted,
+            "duration_s": [round(float(a.times[-1]), 3) if len(a.times) else 0.0 for a in anims],
+            "bytes": out.stat().st_size,
+        }
+    )
 
 
 def _time_pairs(items: list[str]) -> list[tuple[int, float]]:

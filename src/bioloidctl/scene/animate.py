@@ -31,14 +31,20 @@ def joint_animation(scene: Scene, tree: TreeKinematics, name: str, times: np.nda
 
 def with_root_motion(anim: Animation, scene: Scene, T_ground_world: np.ndarray) -> Animation:
     """``anim`` with the scene's root nodes carried by ``T_ground_world`` ``(K, 4, 4)`` mm (the
-    robot's world frame in an inertial ground frame at each key time)."""
+    robot's world frame in an inertial ground frame at each key time). The scene's roots are set
+    to the first key frame and its floor to the ground frame's z = 0 (so that writers do not lift
+    the robot a second time)."""
     for idx, node in enumerate(scene.nodes):
         if node.parent >= 0:
             continue
-        T = T_ground_world @ node.T
+        if node.T_rbt is None:
+            node.T_rbt = node.T.copy()
+        T = T_ground_world @ node.T_rbt
+        node.T = T[0].copy()  # the still scene is the first frame, in the ground frame too
         R = T[:, :3, :3]
         if idx in anim.rotations:  # a jointed root: its joint turns inside the carried frame
             R = T_ground_world[:, :3, :3] @ anim.rotations[idx]
         anim.rotations[idx] = R
         anim.translations[idx] = T[:, :3, 3]
+    scene.ground_z_mm = 0.0  # the root motion stands the soles on z = 0 of the ground frame
     return anim

@@ -55,6 +55,8 @@ class Node:
     part_index: int | None = None
     #: a motor's fixed side: the part index whose joint this node turns back (its T is J⁻¹)
     fixed_side_of: int | None = None
+    #: a root's pose in the .rbt world before root motion moved it into a ground frame
+    T_rbt: np.ndarray | None = None
 
 
 @dataclass
