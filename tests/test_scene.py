@@ -118,7 +118,7 @@ def test_glb_is_upright_in_a_viewer(cli, tmp_path):
     r = cli("convert", "-o", str(out), "--markers", "none")
     assert r.code == 0, r.err
     lo, hi = trimesh.load(out).bounds
-    assert -0.003 < lo[1] < 0.02 and 0.30 < hi[1] < 0.40  # standing on y = 0, ~34 cm tall
+    assert -0.0005 < lo[1] < 0.001 and 0.30 < hi[1] < 0.40  # the foot plates on y = 0, ~37 cm tall
     size = hi - lo
     assert size[1] > size[0] and size[1] > 2 * size[2]  # taller than wide, and than deep
     r = cli("convert", "-o", str(out), "--markers", "frames")

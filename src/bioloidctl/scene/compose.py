@@ -11,7 +11,7 @@ from ..errors import UsageError
 from ..kinematics.transforms import invert, rot_axis
 from ..kinematics.tree import TreeKinematics
 from ..model.robot import Robot
-from .parts import Mesh, PartError, cylinder, find_part, load_file, merge, stand_in
+from .parts import Mesh, PartError, box, cylinder, find_part, load_file, merge, stand_in
 
 REPORT_FRAMES = (
     "torso",
@@ -189,6 +189,8 @@ def compose(
                 scene.add(Node(f"joint frame {p.motor_id} {'xyz'[k]}", idx, np.eye(4), m, "joints", color=col))
     if missing:
         scene.warnings.append(f"no mesh in {parts_dir} for {', '.join(sorted(missing))}: built-in stand-ins used")
+    if parts_dir is None:
+        _dress(scene, tree, q, node_of_part)
     if "frames" in markers:
         for name in REPORT_FRAMES:
             if name not in tree.frames:
@@ -205,6 +207,52 @@ def compose(
             scene.add(Node("skeleton", -1, np.eye(4), None, "skeleton", lines=segs))
     scene.ground_z_mm = _ground_z(tree, q)
     return scene
+
+
+def _plate(corners: np.ndarray, normal: np.ndarray, thickness: float) -> Mesh:
+    """A plate on 4 coplanar corners ``(4, 3)``, ``thickness`` thick along ``normal``."""
+    c = corners.mean(axis=0)
+    u = corners[0] - c
+    u /= np.linalg.norm(u)
+    w = np.cross(normal, u)
+    order = np.argsort(np.arctan2((corners - c) @ w, (corners - c) @ u))
+    bottom = corners[order]
+    top = bottom + thickness * normal
+    v = np.vstack([bottom, top])
+    f = [[0, 2, 1], [0, 3, 2], [4, 5, 6], [4, 6, 7]]
+    for k in range(4):
+        a, b = k, (k + 1) % 4
+        f += [[a, b, 4 + b], [a, 4 + b, 4 + a]]
+    return Mesh(v, np.asarray(f))
+
+
+def _dress(scene: Scene, tree: TreeKinematics, q_rad: np.ndarray, node_of_part: dict[int, int]) -> None:
+    """The kit's visible shapes that the part tree does not carry, for the built-in geometry: the
+    foot plates on the soles' corner frames (3 mm, as ROBOTIS' plates), a hand at each hand frame
+    (24 × 36 × 24 mm: the kit's gripper-less hands, a guess) and the head above the shoulders
+    (50 × 45 × 45 mm: the sensor head's size, a guess)."""
+    from ..kinematics.balance import feet_of, side_of
+
+    for foot in feet_of(tree):
+        names = [f"{foot}_p{k}" for k in range(1, 5)]
+        fr = [tree.frames[n] for n in names]
+        if len({f.part for f in fr}) != 1 or fr[0].part not in node_of_part:
+            continue
+        corners = np.array([f.offset[:3, 3] for f in fr])
+        normal = tree.frames[foot].offset[:3, 1]  # the sole's normal, into the foot
+        group = "r_leg" if side_of(foot) == "r" else "l_leg"
+        scene.add(Node(f"{foot} plate", node_of_part[fr[0].part], np.eye(4), _plate(corners, normal, 3.0), group))
+    for hand, group in (("r_hand", "r_arm"), ("l_hand", "l_arm")):
+        f = tree.frames.get(hand)
+        if f is not None and f.part in node_of_part:
+            scene.add(Node(f"{hand} shape", node_of_part[f.part], f.offset, box((24, 36, 24)), group))
+    sh = [tree.frames.get(n) for n in ("r_shoulder", "l_shoulder")]
+    if all(s is not None and s.part == 0 and 0 in node_of_part for s in sh):
+        W = tree.part_poses(q_rad)[0]
+        mid = W @ ((sh[0].offset[:, 3] + sh[1].offset[:, 3]) / 2)
+        T_world_head = np.eye(4)
+        T_world_head[:3, 3] = mid[:3] + (0.0, 0.0, 48.0)
+        scene.add(Node("head", node_of_part[0], invert(W) @ T_world_head, box((45, 50, 45)), "torso"))
 
 
 def _ground_z(tree: TreeKinematics, q_rad: np.ndarray) -> float | None:

@@ -14,6 +14,26 @@ from .compose import Scene, merged_world_mesh
 VIEWS = {"front": (0, 0), "side": (0, 90), "iso": (20, 35), "top": (89, 0)}
 
 
+def _shade(tri: np.ndarray, elev: float, azim: float) -> np.ndarray:
+    """Lambert shading of triangles ``(F, 3, 3)`` under a light over the viewer's shoulder: a
+    factor 0.35…1 a face (both sides lit: the meshes' windings are not all outward)."""
+    n = np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0])
+    n /= np.maximum(np.linalg.norm(n, axis=1, keepdims=True), 1e-12)
+    e, a = np.radians(elev + 25.0), np.radians(azim - 30.0)
+    light = np.array([np.cos(e) * np.cos(a), np.cos(e) * np.sin(a), np.sin(e)])
+    return 0.35 + 0.65 * np.abs(n @ light)
+
+
+def _floor(ax, Poly3DCollection, lo: np.ndarray, hi: np.ndarray, z: float) -> None:
+    """A light floor square under the robot, with the footprint's shadow a shade darker."""
+    c = (lo + hi) / 2
+    r = float(max(hi[0] - lo[0], hi[1] - lo[1])) * 0.75 + 20.0
+    sq = np.array([[c[0] - r, c[1] - r, z], [c[0] + r, c[1] - r, z], [c[0] + r, c[1] + r, z], [c[0] - r, c[1] + r, z]])
+    ax.add_collection3d(Poly3DCollection([sq], facecolors=[(0.92, 0.92, 0.9, 1.0)], edgecolors="none"))
+    sh = np.array([[lo[0], lo[1], z], [hi[0], lo[1], z], [hi[0], hi[1], z], [lo[0], hi[1], z]])
+    ax.add_collection3d(Poly3DCollection([sh], facecolors=[(0.75, 0.75, 0.73, 1.0)], edgecolors="none"))
+
+
 def write_png(scene: Scene, path: str | os.PathLike[str], view: str = "iso", max_faces: int = 60_000) -> None:
     if view not in VIEWS:
         raise UsageError(f"unknown view {view!r}; use {', '.join(VIEWS)}", where="--view")
@@ -26,13 +46,18 @@ def write_png(scene: Scene, path: str | os.PathLike[str], view: str = "iso", max
     mesh, cols = merged_world_mesh(scene)
     fig = plt.figure(figsize=(7, 8), dpi=110)
     ax = fig.add_subplot(projection="3d")
+    ax.computed_zorder = False  # the floor first, the robot over it (each sorts its own faces)
     if len(mesh.faces):
         step = max(1, len(mesh.faces) // max_faces)
         tri = mesh.vertices[mesh.faces[::step]]
-        cc = np.asarray(cols)[::step]
-        alpha = np.ones(len(cc))
-        ax.add_collection3d(Poly3DCollection(tri, facecolors=np.c_[cc, alpha], edgecolors="none"))
+        cc = np.asarray(cols, dtype=np.float64)[::step]
+        cc = cc * _shade(tri, *VIEWS[view])[:, None]
         lo, hi = mesh.vertices.min(axis=0), mesh.vertices.max(axis=0)
+        ground = scene.ground_z_mm if scene.ground_z_mm is not None else float(lo[2])
+        _floor(ax, Poly3DCollection, lo, hi, ground)
+        alpha = np.ones(len(cc))
+        ax.add_collection3d(Poly3DCollection(tri, facecolors=np.c_[np.clip(cc, 0, 1), alpha], edgecolors="none"))
+        lo[2] = min(lo[2], ground)
     else:
         lo, hi = np.full(3, -100.0), np.full(3, 100.0)
     for n, W in zip(scene.nodes, scene.world()):
