@@ -342,3 +342,38 @@ def test_single_part_errors(cli, tmp_path):
         r = cli("convert", *args)
         assert r.code == 2 and what in r.err, (args, r.err)
         assert not list(tmp_path.iterdir())
+
+
+def test_decimation_keeps_the_budget_and_the_shape():
+    from bioloidctl.scene.parts import decimate, load_file
+
+    m = load_file(data_file("cad/AX-12A.stp"))
+    for budget in (10_000, 2_000):
+        d = decimate(m, budget)
+        assert len(d.faces) <= budget and len(d.faces) > budget / 3
+        assert np.abs(d.extents - m.extents).max() < 0.02 * m.extents.max() * (10_000 / budget) ** 0.5
+        assert d.faces.max() < len(d.vertices)
+    assert decimate(m, 0) is m and decimate(m, 10**7) is m
+
+
+def test_the_robot_with_the_real_ax12a_converts_in_seconds(cli, tmp_path):
+    """Cold (no cache), the real AX-12A STEP for all 18 servos, decimated to the face budget."""
+    parts = tmp_path / "parts"
+    parts.mkdir()
+    shutil.copy(data_file("cad/AX-12A.stp"), parts / "ax-12.stp")
+    out = tmp_path / "robot.glb"
+    env_cache = tmp_path / "cache"
+    import os as _os
+
+    _os.environ["BIOLOIDCTL_CACHE"] = str(env_cache)
+    try:
+        r = cli("convert", "--parts", str(parts), "--no-cache", "--max-faces", "5000", "-o", str(out))
+    finally:
+        _os.environ.pop("BIOLOIDCTL_CACHE", None)
+    assert r.code == 0, r.err
+    assert r.out.startswith("{") and "opencascade" not in r.out.lower()
+    import trimesh
+
+    sc = trimesh.load(out, force="scene")
+    assert max(len(g.faces) for g in sc.geometry.values() if hasattr(g, "faces")) <= 5000  # each within budget
+    assert validate_gltf(out)["numErrors"] == 0

@@ -43,6 +43,10 @@ def convert_command(
     frame: Optional[str] = typer.Option(
         None, "--frame", help='A single part: where to place its frame, "x y z pitch roll yaw" (mm, deg).'
     ),
+    max_faces: int = typer.Option(
+        20_000, "--max-faces", help="Decimate each part mesh to at most this many triangles (0: keep all)."
+    ),
+    verbose: bool = typer.Option(False, "--verbose", help="Show what OpenCASCADE printed while reading parts."),
 ) -> None:
     """Convert a model (default: the built-in one, stand-in parts) into one posed robot scene, or
     into a robot description: URDF (.urdf) or MuJoCo MJCF (.xml, with a scene.xml beside it that
@@ -59,8 +63,11 @@ def convert_command(
     """
     from ..scene import compose as C
 
+    if max_faces < 0 or max_faces > 10_000_000:
+        raise UsageError(f"{max_faces} is not a face budget in 0…10000000", where="--max-faces")
     if part is not None:
-        _convert_part(part, out, frame, tolerance, view, not no_cache, color, transparency)
+        _convert_part(part, out, frame, tolerance, view, not no_cache, color, transparency, max_faces)
+        _native_messages(verbose)
         return
     if frame is not None:
         raise UsageError("--frame places a single part: give the part file first", where="--frame")
@@ -104,7 +111,20 @@ def convert_command(
         files = mjcf.write(robot, tree, out, mesh_for)
         emit_json({"output": str(out), "scene": files[1], "files": files})
         return
-    scene = C.compose(robot, tree, q, str(parts) if parts else None, tolerance, strict, mk, use_cache=not no_cache)
+    with _progress() as progress:
+        scene = C.compose(
+            robot,
+            tree,
+            q,
+            str(parts) if parts else None,
+            tolerance,
+            strict,
+            mk,
+            use_cache=not no_cache,
+            max_faces=max_faces,
+            progress=progress,
+        )
+    _native_messages(verbose)
     scene.colors.update(cols)
     scene.transparency.update(trans)
     for w in scene.warnings:
@@ -124,7 +144,49 @@ def convert_command(
     emit_json({"output": str(out), "nodes": len(scene.nodes), "bytes": out.stat().st_size})
 
 
-def _convert_part(part: Path, out: Path, frame, tolerance: float, view: str, use_cache: bool, color, transparency):
+def _progress():
+    """A progress bar on stderr while part files are read (on a terminal only), as a callback."""
+    import contextlib
+
+    from .common import err_console
+
+    if not err_console.is_terminal:
+        return contextlib.nullcontext(None)
+
+    @contextlib.contextmanager
+    def bar():
+        from rich.progress import Progress
+
+        with Progress(console=err_console, transient=True) as prog:
+            task = prog.add_task("reading parts", total=None)
+
+            def update(done: int, total: int, name: str) -> None:
+                prog.update(task, completed=done, total=total, description=f"reading {name}")
+
+            yield update
+
+    return bar()
+
+
+def _native_messages(verbose: bool) -> None:
+    from ..scene.parts import NATIVE_MESSAGES
+    from .common import err_console
+
+    if NATIVE_MESSAGES:
+        if verbose:
+            for line in NATIVE_MESSAGES:
+                err_console.print(f"opencascade: {line}", markup=False)
+        else:
+            n = len(NATIVE_MESSAGES)
+            err_console.print(
+                f"note: OpenCASCADE printed {n} line{'s' if n > 1 else ''} (--verbose shows them)", markup=False
+            )
+        NATIVE_MESSAGES.clear()
+
+
+def _convert_part(
+    part: Path, out: Path, frame, tolerance: float, view: str, use_cache: bool, color, transparency, max_faces: int = 0
+):
     import numpy as np
 
     from ..kinematics import pry_to_matrix
@@ -144,7 +206,7 @@ def _convert_part(part: Path, out: Path, frame, tolerance: float, view: str, use
         T[:3, :3] = pry_to_matrix(np.radians(v[3:]))
         T[:3, 3] = v[:3]
     check_writable(out)
-    scene = C.part_scene(str(part), tolerance, T, use_cache)
+    scene = C.part_scene(str(part), tolerance, T, use_cache, max_faces)
     scene.colors.update(dict(C.parse_color(c) for c in color))
     scene.transparency.update(dict(C.parse_transparency(t) for t in transparency))
     out.parent.mkdir(parents=True, exist_ok=True)

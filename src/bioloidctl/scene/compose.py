@@ -11,7 +11,7 @@ from ..errors import UsageError
 from ..kinematics.transforms import invert, rot_axis
 from ..kinematics.tree import TreeKinematics
 from ..model.robot import Robot
-from .parts import Mesh, PartError, box, cylinder, find_part, load_file, merge, stand_in
+from .parts import Mesh, PartError, box, cylinder, decimate, find_part, load_file, merge, stand_in
 
 REPORT_FRAMES = (
     "torso",
@@ -130,8 +130,12 @@ def compose(
     strict: bool = False,
     markers: set[str] | None = None,
     use_cache: bool = True,
+    max_faces: int = 0,
+    progress=None,
 ) -> Scene:
-    """The posed scene. ``q_deg``: ``(n,)`` in ``robot.motor_ids`` order."""
+    """The posed scene. ``q_deg``: ``(n,)`` in ``robot.motor_ids`` order. ``max_faces``: each part
+    mesh decimated to at most this many triangles (0: as read); ``progress(done, total, name)``
+    is called as part files are read."""
     markers = {"frames", "joints", "skeleton"} if markers is None else markers
     q = np.radians(np.asarray(q_deg, dtype=np.float64))
     scene = Scene()
@@ -140,12 +144,14 @@ def compose(
     node_of_part: dict[int, int] = {}
     ancestors_ids: dict[int, list[int]] = {}
     missing: set[str] = set()
+    files = {p.name: find_part(p.name, parts_dir) for p in parts} if parts_dir else {}
+    to_read = [n for n, f in files.items() if f is not None]
     for i, p in enumerate(parts):
         ids = ([p.motor_id] if p.motor_id is not None else []) + (ancestors_ids[p.parent] if p.parent >= 0 else [])
         ancestors_ids[i] = ids
         group = _limb_group(list(reversed(ids)))
         if p.name not in loaded:
-            f = find_part(p.name, parts_dir)
+            f = files.get(p.name)
             if f is None:
                 if parts_dir:
                     if strict:
@@ -153,7 +159,11 @@ def compose(
                     missing.add(p.name)
                 loaded[p.name] = stand_in(p.name)
             else:
-                loaded[p.name] = (load_file(f, tolerance_mm, use_cache), None)
+                if progress is not None:
+                    progress(to_read.index(p.name), len(to_read), f.name)
+                loaded[p.name] = (decimate(load_file(f, tolerance_mm, use_cache), max_faces), None)
+                if progress is not None:
+                    progress(to_read.index(p.name) + 1, len(to_read), f.name)
         body, horn = loaded[p.name]
         J = rot_axis(p.sign * q[p.joint], p.axis) if p.joint >= 0 else np.eye(4)
         label = f"{p.name} (id {p.motor_id})" if p.motor_id is not None else p.name
@@ -189,8 +199,7 @@ def compose(
                 scene.add(Node(f"joint frame {p.motor_id} {'xyz'[k]}", idx, np.eye(4), m, "joints", color=col))
     if missing:
         scene.warnings.append(f"no mesh in {parts_dir} for {', '.join(sorted(missing))}: built-in stand-ins used")
-    if parts_dir is None:
-        _dress(scene, tree, q, node_of_part)
+    _dress(scene, tree, q, node_of_part)  # the shapes the part tree lacks (feet, hands, head)
     if "frames" in markers:
         for name in REPORT_FRAMES:
             if name not in tree.frames:
@@ -298,14 +307,18 @@ def skeleton_segments(tree: TreeKinematics, q_deg: np.ndarray) -> np.ndarray:
 
 
 def part_scene(
-    path: str, tolerance_mm: float = 0.1, T_world_part: np.ndarray | None = None, use_cache: bool = True
+    path: str,
+    tolerance_mm: float = 0.1,
+    T_world_part: np.ndarray | None = None,
+    use_cache: bool = True,
+    max_faces: int = 0,
 ) -> Scene:
     """One part file (IGES, STEP, STL, …; millimetres) as a scene: the part placed at
     ``T_world_part`` ``(4, 4)`` (default: its own frame at the origin) with its frame marker,
     the report's red-green-blue triad, and the floor under its lowest point."""
     from pathlib import Path
 
-    mesh = load_file(path, tolerance_mm, use_cache)
+    mesh = decimate(load_file(path, tolerance_mm, use_cache), max_faces)
     T = np.eye(4) if T_world_part is None else np.asarray(T_world_part, dtype=np.float64)
     scene = Scene(title=f"bioloidctl part {Path(path).name}")
     idx = scene.add(Node(Path(path).stem, -1, T, mesh, "torso"))
@@ -318,16 +331,28 @@ def part_scene(
     return scene
 
 
-def merged_world_mesh(scene: Scene, groups: set[str] | None = None) -> tuple[Mesh, list[tuple[float, float, float]]]:
-    """Every mesh of the scene in world coordinates (mm), with a colour per face (for previews)."""
+def merged_world_mesh(
+    scene: Scene, groups: set[str] | None = None, max_faces: int = 0
+) -> tuple[Mesh, list[tuple[float, float, float]]]:
+    """Every mesh of the scene in world coordinates (mm), with a colour per face (for previews);
+    ``max_faces``: the total decimated to about this budget, each mesh to its share."""
     world = scene.world()
     meshes, cols = [], []
-    for n, W in zip(scene.nodes, world):
-        if n.mesh is None or (groups is not None and n.group not in groups):
-            continue
-        v = n.mesh.vertices @ W[:3, :3].T + W[:3, 3]
-        meshes.append(Mesh(v, n.mesh.faces))
-        cols += [scene.color_of(n)] * len(n.mesh.faces)
+    chosen = [
+        (n, W) for n, W in zip(scene.nodes, world) if n.mesh is not None and (groups is None or n.group in groups)
+    ]
+    total = sum(len(n.mesh.faces) for n, _ in chosen)
+    share = max_faces / total if max_faces and total > max_faces else 1.0
+    cache: dict[int, Mesh] = {}
+    for n, W in chosen:
+        m = n.mesh
+        if share < 1.0:  # one decimation a distinct mesh (instances share it)
+            if id(m) not in cache:
+                cache[id(m)] = decimate(m, max(12, int(len(m.faces) * share)))
+            m = cache[id(m)]
+        v = m.vertices @ W[:3, :3].T + W[:3, 3]
+        meshes.append(Mesh(v, m.faces))
+        cols += [scene.color_of(n)] * len(m.faces)
     return (merge(*meshes) if meshes else Mesh(np.zeros((0, 3)), np.zeros((0, 3), int))), cols
 
 

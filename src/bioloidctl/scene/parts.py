@@ -52,10 +52,16 @@ class Mesh:
         return self.vertices.max(axis=0) - self.vertices.min(axis=0) if len(self.vertices) else np.zeros(3)
 
 
+#: what OpenCASCADE printed while parts were read (``convert --verbose`` shows it on stderr)
+NATIVE_MESSAGES: list[str] = []
+
+
 @contextlib.contextmanager
 def quiet_stdout():
-    """Silence the process's file descriptor 1 (C-level prints: OpenCASCADE's) while inside."""
+    """Keep the process's file descriptor 1 (C-level prints: OpenCASCADE's) off stdout while
+    inside; what was printed is kept in :data:`NATIVE_MESSAGES`."""
     import sys
+    import tempfile
 
     try:
         sys.stdout.flush()
@@ -64,10 +70,9 @@ def quiet_stdout():
         yield
         return
     saved = os.dup(fd)
+    sink = tempfile.TemporaryFile()
     try:
-        null = os.open(os.devnull, os.O_WRONLY)  # OpenCASCADE's chatter is neither data nor a message
-        os.dup2(null, fd)
-        os.close(null)
+        os.dup2(sink.fileno(), fd)  # OpenCASCADE's chatter is neither data nor a message
         yield
     finally:
         _flush_c_stdio()  # what the C library buffered goes to the redirected descriptor too
@@ -77,6 +82,12 @@ def quiet_stdout():
             pass
         os.dup2(saved, fd)
         os.close(saved)
+        try:
+            sink.seek(0)
+            text = sink.read(1 << 20).decode("utf-8", errors="replace")
+            NATIVE_MESSAGES.extend(line for line in text.splitlines() if line.strip())
+        finally:
+            sink.close()
 
 
 def _flush_c_stdio() -> None:
@@ -206,6 +217,49 @@ def _load_mesh(data: bytes, ext: str, source: str) -> Mesh:
         raise PartError(f"cannot read the mesh: {exc}", where=source) from None
     scale = 1000.0 if ext in (".glb", ".gltf", ".dae") else 1.0  # glTF (and DAE here) are metres
     return _to_mesh(loaded, source, scale)
+
+
+def decimate(mesh: Mesh, max_faces: int) -> Mesh:
+    """``mesh`` with at most ``max_faces`` triangles, by vertex clustering: vertices snapped to a
+    grid (the coarsest that keeps the budget, found by bisection on the cell size) and merged;
+    degenerate and repeated triangles dropped. Keeps the shape's extents within a cell."""
+    if max_faces <= 0 or len(mesh.faces) <= max_faces:
+        return mesh
+    v, f = mesh.vertices, mesh.faces
+    lo = v.min(axis=0)
+    size = float((v.max(axis=0) - lo).max()) or 1.0
+
+    def cluster(cell: float) -> tuple[np.ndarray, np.ndarray]:
+        key = np.floor((v - lo) / cell).astype(np.int64)
+        inv = np.unique(key, axis=0, return_inverse=True)[1].reshape(-1)
+        ff = inv[f]
+        ff = ff[(ff[:, 0] != ff[:, 1]) & (ff[:, 1] != ff[:, 2]) & (ff[:, 0] != ff[:, 2])]
+        first = np.unique(np.sort(ff, axis=1), axis=0, return_index=True)[1]
+        return inv, ff[np.sort(first)]  # each triangle once, as first wound
+
+    a, b = size / 4096.0, size / 2.0  # fine … coarse cells
+    best = None
+    for _ in range(30):
+        mid = (a * b) ** 0.5
+        inv, ff = cluster(mid)
+        if len(ff) <= max_faces:
+            best, b = (inv, ff), mid
+        else:
+            a = mid
+        if best is not None and b / a < 1.05:
+            break
+    if best is None:
+        best = cluster(b)
+    inv, ff = best
+    # each cluster's vertex: the mean of the vertices it merged
+    n = int(inv.max()) + 1
+    out_v = np.zeros((n, 3))
+    np.add.at(out_v, inv, v)
+    out_v /= np.bincount(inv, minlength=n)[:, None]
+    used = np.unique(ff)
+    remap = np.full(n, -1, np.int64)
+    remap[used] = np.arange(len(used))
+    return Mesh(out_v[used], remap[ff], mesh.source)
 
 
 def find_part(name: str, parts_dir: str | os.PathLike[str] | None) -> Path | None:

@@ -43,14 +43,13 @@ def write_png(scene: Scene, path: str | os.PathLike[str], view: str = "iso", max
     import matplotlib.pyplot as plt
     from mpl_toolkits.mplot3d.art3d import Line3DCollection, Poly3DCollection
 
-    mesh, cols = merged_world_mesh(scene)
+    mesh, cols = merged_world_mesh(scene, max_faces=max_faces)
     fig = plt.figure(figsize=(7, 8), dpi=110)
     ax = fig.add_subplot(projection="3d")
     ax.computed_zorder = False  # the floor first, the robot over it (each sorts its own faces)
     if len(mesh.faces):
-        step = max(1, len(mesh.faces) // max_faces)
-        tri = mesh.vertices[mesh.faces[::step]]
-        cc = np.asarray(cols, dtype=np.float64)[::step]
+        tri = mesh.vertices[mesh.faces]
+        cc = np.asarray(cols, dtype=np.float64)
         cc = cc * _shade(tri, *VIEWS[view])[:, None]
         lo, hi = mesh.vertices.min(axis=0), mesh.vertices.max(axis=0)
         ground = scene.ground_z_mm if scene.ground_z_mm is not None else float(lo[2])
