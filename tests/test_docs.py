@@ -111,6 +111,7 @@ def _fixtures(d) -> None:
     (d / "broken.rbt").write_text(BROKEN_RBT)
     (d / "poses.jsonl").write_text('{"pose": "init"}\n{"angles_deg": {"13": -60}}\n')
     (d / "parts").mkdir()
+    shutil.copy(data_file("cad/AX-12A.stp"), d / "AX-12A.stp")
     (d / "examples").symlink_to(ROOT / "examples")
 
 

@@ -183,8 +183,14 @@ def test_cli_fk_walk_ready_and_plot(cli, tmp_path, robot):
     assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     r = cli("motion", "fk", str(data_file(OFFICIAL)), "--page", "31", "--no-follow", "--format", "csv")
     rows = r.out.splitlines()
-    assert rows[0].startswith("t_s,page,step,frame") and len(rows) == 3  # a single key frame: t = 0
+    assert rows[0].startswith("t_s,page,step,frame")
+    # a single key frame, held for its step's time: the timeline lasts what motion info says
+    info = json.loads(cli("motion", "info", str(data_file(OFFICIAL)), "--format", "json").out)
+    dur = next(p["duration_s"] for p in info["pages"] if p["number"] == 31)
+    ts = [float(x.split(",")[0]) for x in rows[1:]]
+    assert ts[0] == 0 and ts[-1] == pytest.approx(dur) and dur > 0
     assert float(rows[1].split(",")[5]) == pytest.approx(-41.79, abs=0.01)
+    assert float(rows[-2].split(",")[5]) == pytest.approx(-41.79, abs=0.01)  # r_foot, held
 
 
 def test_cli_play_dry_run_and_limits(cli, tmp_path):

@@ -1,5 +1,6 @@
 from __future__ import annotations
 
+import json
 import subprocess
 import sys
 from pathlib import Path
@@ -220,3 +221,23 @@ def test_entity_bomb_does_not_expand_in_a_subprocess(tmp_path):
 
 def test_examples_folder_has_the_model():
     assert Path(ROOT / "examples/rbt/premium_humanoid_a.rbt").exists()
+
+
+def test_an_rbt_without_object3d_is_motors_and_limits_on_the_built_in_geometry(tmp_path, cli):
+    """The ROBOTIS manual allows an .rbt without <Object3D>: its motors and limits, the built-in
+    model's parts and frames, and a warning that says so."""
+    from conftest import ROOT
+
+    text = (ROOT / "examples/rbt/premium_humanoid_a.rbt").read_text()
+    a, b = text.index("<Object3D"), text.index("</Object3D>") + len("</Object3D>")
+    f = tmp_path / "motors_only.rbt"
+    f.write_text(text[:a].replace('min_deg="-142"', 'min_deg="-120"') + text[b:])
+    r = cli("validate", str(f))
+    assert r.code == 0 and "no <Object3D> section" in r.err + r.out
+    r = cli("fk", "--model", str(f), "--pose", "init", "--frames", "r_foot", "--format", "json")
+    assert r.code == 0 and "built-in" in r.err
+    ref = cli("fk", "--pose", "init", "--frames", "r_foot", "--format", "json")
+    assert json.loads(r.out) == json.loads(ref.out)
+    r = cli("info", "--model", str(f), "--format", "json")
+    m13 = next(m for m in json.loads(r.out)["motors"] if m["id"] == 13)
+    assert m13["min_deg"] == -120.0  # the file's limits

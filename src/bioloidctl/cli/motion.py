@@ -202,7 +202,7 @@ def _fk_page(path, m, robot, page: int, frames, relative_to, rate, follow, plot,
         raise UsageError(f"page {page} has no steps", where=str(path))
     if loops and start_page is None:
         err_console.print(f"note: page {page}'s links loop; each page is played once", markup=False)
-    segs = playback.schedule(pages)
+    segs = playback.schedule(pages, lead_in=True)  # lasts what motion info says
     t, pos, pg, st = playback.sample(segs, rate)
     q = playback.model_angles(robot.motor_ids, pos)
     names = parse_list(frames) or ["r_foot", "l_foot"]
@@ -459,7 +459,7 @@ def export_cmd(
     mass = mass_of(robot) if rooted else None
 
     def animate(name: str, pages) -> object:
-        t, pos, _, _ = playback.sample(playback.schedule(pages), rate)
+        t, pos, _, _ = playback.sample(playback.schedule(pages, lead_in=True), rate)
         q = playback.model_angles(robot.motor_ids, pos)
         anim = joint_animation(scene, tree, name, t, q)
         if rooted:

@@ -308,8 +308,14 @@ def _parse(data: bytes, source: str | None, collect: bool) -> tuple[Robot | None
                     lengths.append((key, f))
     obj = root.find("Object3D")
     parts: list[Part] = []
-    if obj is None:
-        col.error("no <Object3D> section", root.sourceline)
+    if obj is None:  # the ROBOTIS manual allows it: motors and limits only
+        from . import builtin
+
+        col.warn(
+            "no <Object3D> section: the parts and frames (the geometry) are the built-in Premium type A's",
+            root.sourceline,
+        )
+        parts = list(builtin().parts)
     else:
         i = 0
         for el in obj:
@@ -348,8 +354,9 @@ def read(path: str | os.PathLike[str], warn=None) -> Robot:
     """Read an ``.rbt`` file and check it (:func:`check_model`): the first error raises
     :class:`RbtParseError` naming the file and line; warnings go to ``warn(message)``."""
     where = str(path)
-    robot = loads(_read_bytes(path), source=where)
-    for p in check_model(robot):
+    robot, parse_problems = _parse(_read_bytes(path), where, collect=False)
+    assert robot is not None
+    for p in parse_problems + check_model(robot):  # the reader's warnings, then the model's
         loc = f"{where}:{p.line}" if p.line else where
         if p.severity == "warning":
             if warn is not None:

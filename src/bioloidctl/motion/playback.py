@@ -68,9 +68,11 @@ def sequence_loops(m: Motion, page: int, loops: int = 1, take_exit: bool = True)
     return [m.page(p) for p in played]
 
 
-def schedule(pages: list[Page], start: np.ndarray | None = None) -> list[Segment]:
+def schedule(pages: list[Page], start: np.ndarray | None = None, lead_in: bool = False) -> list[Segment]:
     """Key-frame segments of ``pages`` (each repeated ``repeat`` times). The first move starts from
-    ``start`` (26 positions), or from the first step itself (its move then takes no time)."""
+    ``start`` (26 positions), or from the first step itself: its move then takes no time, or with
+    ``lead_in`` its full time holding that key frame (so the timeline lasts what ``motion info``
+    says a page lasts: repeat × Σ(time + pause) / speed rate)."""
     segs: list[Segment] = []
     t = 0.0
     prev = None if start is None else np.asarray(start, dtype=np.float64)
@@ -82,7 +84,7 @@ def schedule(pages: list[Page], start: np.ndarray | None = None) -> list[Segment
                 end = np.asarray(s.positions, dtype=np.float64)
                 move = s.time_s / rate
                 if prev is None:
-                    prev, move = end, 0.0
+                    prev, move = end, (move if lead_in else 0.0)
                 segs.append(Segment(p.number, k, t, move, s.pause_s / rate, prev, end, min(ramp, move / 2)))
                 t += move + s.pause_s / rate
                 prev = end

@@ -251,7 +251,7 @@ class MotionEditor:
         if getattr(self, "start_deg", None) is not None and pages and pages[0].steps:
             present = {m_: int(p) for m_, p in zip(self.ids, position_from_deg(self.start_deg))}
             start = start_row(present, np.asarray(pages[0].steps[0].positions, dtype=np.float64))
-        segs = playback.schedule(pages, start=start)
+        segs = playback.schedule(pages, start=start, lead_in=True)  # lasts what motion info says
         t, pos, _pg, st = playback.sample(segs, self.RATE_HZ)
         self.times, self.q, self.steps = t, playback.model_angles(self.ids, pos), st
         self._segs = segs
