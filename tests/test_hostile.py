@@ -161,3 +161,28 @@ def test_workspace_options_are_refused_in_one_line(cli, tmp_path, opt):
     assert r.code == 2 and r.out == "" and opt[0] in r.err
     one_line(r)
     assert not (tmp_path / "w").exists()
+
+
+@pytest.mark.parametrize(
+    "args", [["fk", "--bogus"], ["fk", "--input"], ["nosuch"], ["servo", "--port", "sim://", "read"]]
+)
+def test_usage_errors_are_one_line(cli, args):
+    r = cli(*args)
+    assert r.code == 2 and r.out == ""
+    lines = r.err.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith("error: ") and "╭" not in r.err and "Traceback" not in r.err
+
+
+def test_what_hypothesis_found_stays_found(cli):
+    """The corpus of the property-based tests: a NUL byte in an .rbt gave lxml's message with its
+    newline; a pose name in a batch line was blamed on --pose instead of the line."""
+    from bioloidctl import model
+    from bioloidctl.errors import BioloidError
+    from bioloidctl.model import rbt
+
+    data = model.builtin_path().read_bytes()
+    with pytest.raises(BioloidError) as e:
+        rbt.loads(data[:1] + b"\x00" + data[2:])
+    assert "\n" not in str(e.value)
+    r = cli("fk", "--input", "-", input='{"pose": ""}\n')
+    assert r.code == 1 and "stdin:1: unknown pose ''" in r.err

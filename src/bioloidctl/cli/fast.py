@@ -248,7 +248,21 @@ def main() -> None:
             return
         from .app import app
 
-        app()
+        try:
+            rv = app(standalone_mode=False)
+        except Exception as exc:
+            if hasattr(exc, "format_message") and hasattr(exc, "exit_code"):  # click's usage errors
+                ctx = getattr(exc, "ctx", None)
+                path = ctx.command_path if ctx is not None else "bioloidctl"
+                msg = " ".join(str(exc.format_message()).split())
+                if msg:  # (a group called with nothing has printed its help: no error line)
+                    sys.stderr.write(f"error: {msg} (see {path} --help)\n")
+                raise SystemExit(exc.exit_code) from None
+            if type(exc).__name__ == "Abort":
+                sys.stderr.write("interrupted\n")
+                raise SystemExit(130) from None
+            raise
+        raise SystemExit(rv if isinstance(rv, int) else 0)
     except KeyboardInterrupt:
         sys.stderr.write("interrupted\n")
         raise SystemExit(130) from None
