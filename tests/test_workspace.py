@@ -240,3 +240,20 @@ def test_cli_flat_foot_method(cli, tmp_path):
         str(tmp_path / "g"),
     )
     assert r.code == 2 and "needs a built-in leg" in r.err
+
+
+def test_convergence_counts_the_first_n_samples(cli, tmp_path):
+    """The quarter and half marks are the voxels of the first N/4 and N/2 samples (not of the whole
+    first chunk), and a sweep that is still growing says so."""
+    out = tmp_path / "ws"
+    r = cli("workspace", "--chain", "r_leg", "--samples", "40000", "-o", str(out))
+    assert r.code == 0, r.err
+    rep = json.loads((out / "report.json").read_text())
+    n, v = rep["convergence"]["samples"], rep["convergence"]["voxel_volume_mm3"]
+    assert n == [10000, 20000, 40000]
+    voxel3 = rep["voxel_mm"] ** 3
+    assert v[0] / voxel3 <= 10000 and v[1] / voxel3 <= 20000  # at most one new voxel a sample
+    assert v[0] < v[1] < v[2]
+    assert "not converged" in r.err and "Not converged" in (out / "report.md").read_text()
+    g = cli("workspace", "--chain", "r_arm", "--grid", "10", "-o", str(tmp_path / "g"))
+    assert g.code == 0 and "regular joint grid" in (tmp_path / "g" / "report.md").read_text()

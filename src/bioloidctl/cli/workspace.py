@@ -18,7 +18,7 @@ from ..kinematics.chains import LENGTHS
 from ..kinematics.numeric_ik import NumericIK
 from ..model import pose as posemod
 from . import options as opt
-from .common import emit_json, err_console, handle_errors
+from .common import emit_json, err_console, handle_errors, warn
 
 LIMB_FRAMES = {
     "r_leg": ("pelvis", {"r_foot": "foot", "r_ankle": "ankle"}),
@@ -243,6 +243,12 @@ def workspace_command(
 
     pts = np.concatenate(acc.points) if acc.points else np.zeros((0, 3))
     occ = acc.occupied.reshape(acc.grid.shape)
+    vols = report["convergence"]["voxel_volume_mm3"]
+    if report["sampler"] != "grid" and len(vols) >= 2 and vols[-2] > 0 and vols[-1] / vols[-2] > 1.01:
+        warn(
+            f"not converged: the last doubling of the samples grew the voxel volume by "
+            f"{100 * (vols[-1] / vols[-2] - 1):.1f} % (more --samples or a coarser --voxel)"
+        )
     files = write_report(out, report, occ, acc.grid.origin, voxel, pts)
     if sweep_rows:
         _write_sweep(out, sweep_rows)

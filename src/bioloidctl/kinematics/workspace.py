@@ -382,10 +382,18 @@ def sweep(
     acc = Accumulator(grid)
     quarter, half = n // 4, n // 2
     chunks = map_chunks(fn, plan) if map_chunks is not None else (fn(a, b) for a, b in plan)
-    for st in chunks:
+    for (a, b), st in zip(plan, chunks):
+        crossing = [m for m in (quarter, half) if m and m not in acc.milestones and a < m < b]
+        before = acc.occupied.copy() if crossing else None
         acc.add(st)
         for mark in (quarter, half):
-            if mark and mark not in acc.milestones and acc.samples >= mark:
+            if not mark or mark in acc.milestones:
+                continue
+            if mark in crossing:  # the chunk's first mark − a samples are fn(a, mark)'s (same seed)
+                part = before.copy()
+                part[fn(a, mark)["voxels"]] = True
+                acc.milestones[mark] = int(np.count_nonzero(part))
+            elif acc.samples >= mark:
                 acc.milestones[mark] = acc.voxel_count()
         if progress:
             progress(st["n"])

@@ -32,7 +32,7 @@ def _png_projections(path: Path, occ: np.ndarray, origin: np.ndarray, voxel: flo
         img = occ.sum(axis=out)
         img = img if (h < v) else img.T
         ext = [origin[h], origin[h] + occ.shape[h] * voxel, origin[v], origin[v] + occ.shape[v] * voxel]
-        ax.imshow(
+        im = ax.imshow(
             np.ma.masked_equal(img.T if h < v else img, 0),
             origin="lower",
             extent=ext,
@@ -44,6 +44,8 @@ def _png_projections(path: Path, occ: np.ndarray, origin: np.ndarray, voxel: flo
         ax.set_ylabel(f"{AXES[v]} mm")
         ax.set_title(f"{AXES[h]}–{AXES[v]} (voxels along {AXES[out]})")
         _crop(ax, occ, origin, voxel, h, v)
+        cb = fig.colorbar(im, ax=ax, shrink=0.8, pad=0.02)
+        cb.set_label(f"reached voxels along {AXES[out]} ({voxel:g} mm each)")
     fig.suptitle(title)
     fig.tight_layout()
     fig.savefig(path)
@@ -129,13 +131,33 @@ def _markdown(r: dict[str, Any]) -> str:
         f"| bounding box | {_xyz(b[0]) if b else '-'} … {_xyz(b[1]) if b else '-'} mm |",
         f"| extents x, y, z | {_xyz(list(r['extents_mm'].values())) if r['extents_mm'] else '-'} mm |",
         "",
-        "Convergence (voxel volume as the samples grow):",
-        "",
-        "| samples | voxel volume (cm³) |",
-        "|---|---|",
     ]
-    for n, v in zip(conv["samples"], conv["voxel_volume_mm3"]):
-        lines.append(f"| {n:,} | {v / 1e3:,.1f} |")
+    vols = conv["voxel_volume_mm3"]
+    if r["sampler"] == "grid":
+        lines += [
+            "Sampled on a regular joint grid: the volume is that of the grid's points (a finer `--grid`",
+            "fills the gaps between them); there is no random convergence to show.",
+        ]
+    else:
+        lines += [
+            "Convergence (the voxel volume of the first N random samples: it grows until every voxel the",
+            "chain can reach has been hit):",
+            "",
+            "| samples | voxel volume (cm³) |",
+            "|---|---|",
+        ]
+        for n, v in zip(conv["samples"], vols):
+            lines.append(f"| {n:,} | {v / 1e3:,.1f} |")
+        if len(vols) >= 2 and vols[-2] > 0:
+            growth = vols[-1] / vols[-2] - 1
+            lines.append("")
+            if growth > 0.01:
+                lines.append(
+                    f"**Not converged**: doubling the samples still grew the volume by {100 * growth:.1f} %; "
+                    "more samples (or a coarser `--voxel`) would grow it further."
+                )
+            else:
+                lines.append(f"Converged: the last doubling grew the volume by {100 * growth:.2f} %.")
     o = r["orientation_deg"]
     ranges = ", ".join(
         f"{k} {o[k]['min']:.1f}…{o[k]['max']:.1f}" if o[k]["min"] is not None else f"{k} -"
