@@ -257,3 +257,58 @@ def test_convergence_counts_the_first_n_samples(cli, tmp_path):
     assert "not converged" in r.err and "Not converged" in (out / "report.md").read_text()
     g = cli("workspace", "--chain", "r_arm", "--grid", "10", "-o", str(tmp_path / "g"))
     assert g.code == 0 and "regular joint grid" in (tmp_path / "g" / "report.md").read_text()
+
+
+def test_a_peer_that_is_not_dask_is_one_line_not_a_hang(tmp_path):
+    """A TCP peer that accepts and never speaks Dask: a one-line error within the deadline."""
+    import os
+    import socket
+    import subprocess
+    import sys
+    import threading
+
+    pytest.importorskip("distributed", reason="the dask extra is not installed")
+    srv = socket.socket()
+    srv.bind(("127.0.0.1", 0))
+    srv.listen(4)
+    port = srv.getsockname()[1]
+    conns = []
+
+    def accept() -> None:
+        try:
+            while True:
+                c, _ = srv.accept()
+                conns.append(c)
+                c.sendall(b"HTTP/1.0 400 Bad Request\r\n\r\n" + b"\xff" * 64)
+        except OSError:
+            pass
+
+    threading.Thread(target=accept, daemon=True).start()
+    env = dict(os.environ, BIOLOIDCTL_DASK_CONNECT_S="4")
+    try:
+        r = subprocess.run(
+            [
+                sys.executable,
+                "-m",
+                "bioloidctl",
+                "workspace",
+                "--chain",
+                "r_leg",
+                "-n",
+                "1000",
+                "--engine",
+                "dask",
+                "--scheduler",
+                f"tcp://127.0.0.1:{port}",
+                "-o",
+                str(tmp_path / "w"),
+            ],
+            capture_output=True,
+            text=True,
+            timeout=60,
+            env=env,
+        )
+    finally:
+        srv.close()
+    assert r.returncode == 1 and "no Dask scheduler answers there" in r.stderr
+    assert len(r.stderr.strip().splitlines()) == 1 and not (tmp_path / "w").exists()

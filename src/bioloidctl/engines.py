@@ -8,6 +8,55 @@ from typing import Any
 
 from .errors import BioloidError, MissingDependencyError
 
+#: how long a Dask scheduler has to answer the handshake (BIOLOIDCTL_DASK_CONNECT_S overrides)
+CONNECT_S = 15.0
+
+
+def _connect(Client, scheduler: str):
+    """A client of the scheduler at ``scheduler``, or a one-line error within :data:`CONNECT_S`:
+    a peer that is not a Dask scheduler (an HTTP server, say) can leave Dask's handshake waiting
+    forever or make it read a garbage length, so the handshake runs in a thread with a deadline."""
+    import threading
+
+    box: dict[str, Any] = {}
+
+    def run() -> None:
+        try:
+            box["client"] = Client(scheduler, timeout="10s", set_as_default=False)
+        except BaseException as exc:  # MemoryError from a garbage length prefix, too
+            box["error"] = exc
+
+    import os
+
+    limit = float(os.environ.get("BIOLOIDCTL_DASK_CONNECT_S", CONNECT_S))
+    t = threading.Thread(target=run, name="dask-connect", daemon=True)
+    t.start()
+    t.join(limit)
+    if "client" in box:
+        return box["client"]
+    err = box.get("error")
+    _forget_clients(Client, err)  # the half-made client must not hang the exit closing itself
+    why = f"{type(err).__name__}: {err}" if err is not None else f"no answer within {limit:g} s"
+    raise BioloidError(f"no Dask scheduler answers there ({why}); is it one?", where=scheduler)
+
+
+def _forget_clients(Client, err: BaseException | None) -> None:
+    """Mark every half-made client closed (those Dask knows of, and those the failure's traceback
+    holds), so that their ``__del__`` does not wait 20 s on a loop that never answers."""
+    found = list(getattr(Client, "_instances", ()))
+    tb = err.__traceback__ if err is not None else None
+    while tb is not None:
+        found += [v for v in tb.tb_frame.f_locals.values() if isinstance(v, Client)]
+        tb = tb.tb_next
+    for c in found:
+        try:
+            c.status = "closed"
+            c._should_close_loop = False
+        except Exception:
+            pass
+    if err is not None:
+        err.__traceback__ = None
+
 
 def dask_mapper(scheduler: str | None, workers: int = 2):
     """A mapper ``(fn(a, b), plan) → results`` (e.g. the ``map_chunks`` of
@@ -23,7 +72,7 @@ def dask_mapper(scheduler: str | None, workers: int = 2):
     cluster = None
     try:
         if scheduler:
-            client = Client(scheduler, timeout="10s")
+            client = _connect(Client, scheduler)
         else:
             cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=False, dashboard_address=None)
             client = Client(cluster)
