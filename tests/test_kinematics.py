@@ -319,3 +319,25 @@ def test_joint_axes_match_the_report(robot):
         sign = -1.0 if robot.motor(mid).axis.startswith("-") else 1.0
         assert np.allclose(sign * res[f"j{mid}"][1][:3, 2], axis, atol=1e-12), mid
     assert tree.frames["j13"].default_ref == "pelvis"
+
+
+def test_single_pose_leg_frames_take_the_closed_form_and_agree(robot, rng):
+    """``fk`` of one pose of leg frames uses the closed-form leg FK (a 1 kHz loop's call); it
+    equals the part-tree FK, and a batch or another frame takes the tree as before."""
+    from bioloidctl import kinematics
+    from bioloidctl.kinematics import tree_of
+
+    lim = robot.limits_deg()
+    names = ["r_foot", "l_foot", "r_ankle", "l_ankle"]
+    for _ in range(50):
+        q = rng.uniform(lim[:, 0], lim[:, 1])
+        a = kinematics.fk(robot, q, names)
+        b = tree_of(robot).relative(names, np.radians(q), None)
+        for n in names:
+            assert a[n][0] == b[n][0] == "pelvis"
+            assert a[n][1].shape == (4, 4) and np.abs(a[n][1] - b[n][1]).max() < 1e-9
+    assert robot.__dict__["_leg_columns"] is not None
+    batch = kinematics.fk(robot, q[None], ["r_foot"])
+    assert batch["r_foot"][1].shape == (1, 4, 4)
+    other = kinematics.fk(robot, q, ["r_foot", "r_hand"])  # a hand: the tree for all
+    assert np.abs(other["r_foot"][1] - b["r_foot"][1]).max() < 1e-12

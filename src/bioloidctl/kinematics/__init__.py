@@ -44,6 +44,46 @@ def fk(
     each frame's default (torso for arm frames, pelvis for leg frames in the built-in model).
     Returns ``{frame: (reference, T_ref_frame (..., 4, 4))}`` in millimetres.
     """
+    if frames and relative_to in (None, "pelvis") and getattr(q_deg, "ndim", None) == 1:
+        fast = _single_legs(robot, q_deg, frames)  # one pose of leg frames: the closed form, ~5 µs each
+        if fast is not None:
+            return fast
     tree = tree_of(robot)
     names = list(frames) if frames else tree.named_frames() or sorted(tree.frames)
     return tree.relative(names, np.radians(np.asarray(q_deg, dtype=np.float64)), relative_to)
+
+
+_LEG_FRAMES = {"r_foot": ("r", "foot"), "l_foot": ("l", "foot"), "r_ankle": ("r", "ankle"), "l_ankle": ("l", "ankle")}
+
+
+def _leg_columns(robot: Robot) -> dict[str, list[int]] | None:
+    """The columns of each leg's joints when the closed forms serve ``robot``, else None (kept
+    on the model object: hashing a model for a cache key costs more than the FK)."""
+    cached = robot.__dict__.get("_leg_columns", False)
+    if cached is not False:
+        return cached
+    from .ik import LIMB_IDS
+    from .solve import closed_form_serves
+
+    cols = None
+    if closed_form_serves(robot):
+        ids = robot.motor_ids
+        cols = {s: [ids.index(m) for m in LIMB_IDS[f"{s}_leg"]] for s in ("r", "l")}
+    robot.__dict__["_leg_columns"] = cols  # a frozen dataclass: its __dict__ still takes a cache
+    return cols
+
+
+def _single_legs(robot: Robot, q_deg: Array, frames: list[str]) -> dict[str, tuple[str, Array]] | None:
+    if not all(f in _LEG_FRAMES for f in frames) or len(q_deg) != len(robot.motor_ids):
+        return None
+    cols = _leg_columns(robot)
+    if cols is None:
+        return None
+    from .legs import leg_pose
+
+    q = np.radians(np.asarray(q_deg, dtype=np.float64)).tolist()
+    out = {}
+    for f in frames:
+        side, which = _LEG_FRAMES[f]
+        out[f] = ("pelvis", leg_pose([q[j] for j in cols[side]], side, which))
+    return out
