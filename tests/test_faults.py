@@ -134,3 +134,34 @@ def test_scan_says_when_replies_were_corrupt_or_late():
 def test_bus_options_are_checked(args, what):
     r = run("servo", "--port", "sim://", *args, "scan")
     assert r.code == 2 and what in r.err and len(r.err.strip().splitlines()) == 1 and "Traceback" not in r.err
+
+
+@pytest.mark.parametrize("fault", ["late=0.4,delay=30,seed=3", "split=0.5,duplicate=0.3,corrupt=0.1,seed=4"])
+def test_over_a_real_serial_line_every_reply_answers_its_request(fault):
+    """The emulator on a pty injects the faults as a bad relay would; the CLI over pyserial reads
+    every register block of 18 servos: each row is that servo's own block, or an error."""
+    import json
+    import subprocess
+    import sys
+
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "bioloidctl", "servo", "emulate", "--ids", "1-18", "--fault", fault],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
+    try:
+        path = proc.stdout.readline().strip()
+        assert path.startswith("/dev/"), proc.stderr.read()
+        r = run("servo", "--port", path, "--timeout-ms", "20", "--retries", "2", "--format", "json", "read", "all")
+        rows = json.loads(r.out)["servos"]
+        assert len(rows) == 18 and r.code in (0, 1)
+        good = [row for row in rows if "error" not in row]
+        assert good, r.err
+        assert all(row["model_number"] == 12 for row in good)
+        # a good row's "id" is the id register read back: each block is its own servo's
+        assert all(row["id"] == k for k, row in enumerate(rows, 1))
+        assert (r.code == 1) == (len(good) < 18)
+    finally:
+        proc.terminate()
+        proc.wait(10)
