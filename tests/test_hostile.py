@@ -186,3 +186,42 @@ def test_what_hypothesis_found_stays_found(cli):
     assert "\n" not in str(e.value)
     r = cli("fk", "--input", "-", input='{"pose": ""}\n')
     assert r.code == 1 and "stdin:1: unknown pose ''" in r.err
+
+
+@pytest.mark.parametrize(
+    "args,what",
+    [
+        (["convert", "-o", "{d}/x.glb", "--tolerance", "nan"], "--tolerance"),
+        (["workspace", "--chain", "r_leg", "-n", "1000", "--sweep", "L7=90:60:3", "-o", "{d}/w"], "START must be"),
+        (["workspace", "--chain", "r_leg", "-n", "1000", "--sweep", "id13.min=-142:10:3", "-o", "{d}/w"], "its max"),
+    ],
+)
+def test_more_bad_options_refused_before_work(cli, tmp_path, args, what):
+    r = cli(*[a.format(d=tmp_path) for a in args])
+    assert r.code == 2 and what in r.err and len(r.err.strip().splitlines()) == 1
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_an_interrupt_while_importing_is_one_line_and_130():
+    """Ctrl-C in the first fraction of a second (while typer, numpy and the commands import)."""
+    import os
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    for delay in (0.15, 0.3):
+        p = subprocess.Popen(
+            [sys.executable, "-m", "bioloidctl", "workspace", "--chain", "r_leg", "-n", "100000000", "-o", os.devnull],
+            stdout=subprocess.PIPE,
+            stderr=subprocess.PIPE,
+            text=True,
+        )
+        time.sleep(delay)
+        p.send_signal(signal.SIGINT)
+        out, err = p.communicate(timeout=60)
+        assert "Traceback" not in err, err
+        # 130 with "interrupted"; 2: it got as far as refusing -o /dev/null; −2 (silent): the signal
+        # came before the interpreter had set up its handler (the OS default: nothing written)
+        assert p.returncode in (130, 2) or (p.returncode == -2 and err == ""), (p.returncode, err)
+        assert len(err.strip().splitlines()) <= 1 and out == ""

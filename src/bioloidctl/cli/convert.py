@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 from pathlib import Path
 from typing import Optional
 
@@ -75,8 +76,8 @@ def convert_command(
     ext = out.suffix.lower()
     if ext not in FORMATS:
         raise UsageError(f"unknown output type {ext or out.name!r}; use {', '.join(FORMATS)}", where="-o")
-    if tolerance <= 0:
-        raise UsageError("--tolerance must be positive")
+    if not (math.isfinite(tolerance) and 0 < tolerance <= 100):
+        raise UsageError(f"{tolerance} is not a tessellation tolerance in (0, 100] mm", where="--tolerance")
     mk = set() if markers.strip() == "none" else {m.strip() for m in markers.split(",") if m.strip()}
     bad = mk - {"frames", "joints", "skeleton"}
     if bad:
@@ -198,8 +199,8 @@ def _convert_part(
         raise UsageError(f"a single part converts to .glb, .gltf, .wrl or .png, not {ext or out.name!r}", where="-o")
     if not part.is_file():
         raise UsageError("no such file", where=str(part))
-    if not tolerance > 0:
-        raise UsageError("--tolerance must be positive")
+    if not (math.isfinite(tolerance) and 0 < tolerance <= 100):
+        raise UsageError(f"{tolerance} is not a tessellation tolerance in (0, 100] mm", where="--tolerance")
     T = np.eye(4)
     if frame is not None:
         v = parse_numbers(frame, "--frame", (6,))

@@ -239,6 +239,21 @@ def serve_fast(argv: list[str]) -> bool:
     return False
 
 
+def _interrupted() -> None:
+    """Ctrl-C: one line, exit 130. By now every writer's cleanup has run (the interrupt came up
+    through their ``finally`` blocks); the process ends here so that a second interrupt or the
+    interpreter's own SIGINT exit cannot print a traceback or change the code."""
+    for f in (sys.stdout, sys.stderr):
+        try:
+            f.flush()
+        except Exception:
+            pass
+    try:
+        os.write(2, b"interrupted\n")
+    finally:
+        os._exit(130)
+
+
 def main() -> None:
     """``bioloidctl``: the fast path, else the typer app. Whatever escapes a command's own
     handler (an interrupt while importing, an error in a group's options) is still one line on
@@ -259,13 +274,11 @@ def main() -> None:
                     sys.stderr.write(f"error: {msg} (see {path} --help)\n")
                 raise SystemExit(exc.exit_code) from None
             if type(exc).__name__ == "Abort":
-                sys.stderr.write("interrupted\n")
-                raise SystemExit(130) from None
+                _interrupted()
             raise
         raise SystemExit(rv if isinstance(rv, int) else 0)
     except KeyboardInterrupt:
-        sys.stderr.write("interrupted\n")
-        raise SystemExit(130) from None
+        _interrupted()
     except Exception as exc:
         from ..errors import BioloidError
 

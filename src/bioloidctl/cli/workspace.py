@@ -90,6 +90,8 @@ def _parse_sweep(text: str) -> tuple[str, np.ndarray]:
             raise ValueError
         if not 2 <= count <= 1000:
             raise UsageError(f"{text!r}: COUNT must be 2…1000", where="--sweep")
+        if not lo < hi:
+            raise UsageError(f"{text!r}: START must be below STOP", where="--sweep")
         values = np.linspace(lo, hi, count)
     except ValueError:
         raise UsageError(
@@ -163,6 +165,17 @@ def workspace_command(
         raise UsageError("--chunk must be positive")
     check_writable(out, folder=True)  # before the sweep, not after it
     robot = opt.load_model(model, limits)
+    if sweep_param:  # every value checked before any work
+        name, values = _parse_sweep(sweep_param)
+        if name not in LENGTHS:
+            mid, which = int(name[2:].split(".")[0]), name.split(".")[1]
+            if mid not in robot.motor_ids:
+                raise UsageError(f"id {mid} is not a motor", where="--sweep")
+            lo, hi = robot.limits_deg()[robot.motor_ids.index(mid)]
+            if which == "min" and values.max() >= hi:
+                raise UsageError(f"id {mid}'s min would reach {values.max():g}° ≥ its max {hi:g}°", where="--sweep")
+            if which == "max" and values.min() <= lo:
+                raise UsageError(f"id {mid}'s max would reach {values.min():g}° ≤ its min {lo:g}°", where="--sweep")
     from ..model import builtin
 
     same = robot.parts == builtin().parts
