@@ -242,6 +242,29 @@ def _dress(scene: Scene, tree: TreeKinematics, q_rad: np.ndarray, node_of_part: 
     (50 × 45 × 45 mm: the sensor head's size, a guess)."""
     from ..kinematics.balance import feet_of, side_of
 
+    # the frames (brackets) between consecutive parts: a 26 × 2 mm strip from a part's origin to
+    # its child's, in the parent (it does not move with the child's joint), the width along the
+    # child's joint axis (as a Bioloid F-frame spans the horn it holds)
+    for i, part in enumerate(tree.parts):
+        if part.parent < 0 or part.parent not in node_of_part:
+            continue
+        t = part.T[:3, 3]
+        length = float(np.linalg.norm(t))
+        if length < 8.0:
+            continue
+        x = t / length
+        axis = part.T[:3, :3] @ np.eye(3)[part.axis] if part.joint >= 0 else np.array([0.0, 0.0, 1.0])
+        y = axis - (axis @ x) * x
+        if np.linalg.norm(y) < 1e-6:
+            y = np.cross(x, [1.0, 0.0, 0.0]) if abs(x[0]) < 0.9 else np.cross(x, [0.0, 1.0, 0.0])
+        y /= np.linalg.norm(y)
+        T = np.eye(4)
+        T[:3, 0], T[:3, 1], T[:3, 2], T[:3, 3] = x, y, np.cross(x, y), t / 2
+        parent_node = scene.nodes[node_of_part[part.parent]]
+        group = parent_node.group if parent_node.group != "motors" else scene.nodes[node_of_part[i]].group
+        ids = [q for q in (tree.parts[part.parent].motor_id, part.motor_id) if q is not None]
+        group = _limb_group(ids) if ids else "torso"
+        scene.add(Node(f"frame {part.parent}-{i}", node_of_part[part.parent], T, box((length, 26, 2)), group))
     for foot in feet_of(tree):
         names = [f"{foot}_p{k}" for k in range(1, 5)]
         fr = [tree.frames[n] for n in names]
