@@ -69,6 +69,12 @@ def dask_mapper(scheduler: str | None, workers: int = 2):
         raise MissingDependencyError(
             "the dask engine needs dask.distributed: pip install 'bioloidctl[dask]' (or 'dask[distributed]')"
         ) from None
+    import logging
+
+    # distributed logs its own shutdown races (a comm closed while a batch was in flight) as
+    # tracebacks on stderr: they are not the user's business; failures reach them as our errors
+    for name in ("distributed", "tornado", "asyncio"):
+        logging.getLogger(name).setLevel(logging.CRITICAL)
     cluster = None
     try:
         if scheduler:

@@ -211,6 +211,7 @@ def workspace_command(
             TimeRemainingColumn(),
             console=err_console,
             transient=True,
+            disable=not err_console.is_terminal,  # a log gets no bar (nor the blank line it leaves)
         ) as prog:
             task = prog.add_task(label, total=total)
             acc = W.sweep(
