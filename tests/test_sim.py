@@ -246,3 +246,22 @@ def test_sequence_loops_plays_the_walk_as_the_controller(robot):
     assert nums == [32, 33, 38, 39, 36, 37, 38, 39, 36, 37, 42, 43]
     assert [p.number for p in playback.sequence_loops(m, 32, 1, take_exit=False)] == [32, 33, 38, 39, 36, 37]
     assert [p.number for p in playback.sequence_loops(m, 31, 5)] == [31]
+
+
+def test_mujoco_warnings_leave_no_log_file_in_the_users_folder(tmp_path, monkeypatch):
+    """MuJoCo's default warning handler appends to MUJOCO_LOG.TXT in the current folder; the sim
+    layer keeps the warnings in ``sim.WARNINGS`` instead."""
+    mujoco = pytest.importorskip("mujoco", reason="the sim extra (mujoco) is not installed")
+    import numpy as np
+
+    from bioloidctl import sim
+
+    monkeypatch.chdir(tmp_path)
+    sim.require_mujoco()
+    xml = '<mujoco><worldbody><body><freejoint/><geom size="0.1"/></body></worldbody></mujoco>'
+    m = mujoco.MjModel.from_xml_string(xml)
+    d = mujoco.MjData(m)
+    d.qvel[:] = np.inf
+    mujoco.mj_step(m, d)
+    assert any("unstable" in w for w in sim.WARNINGS)
+    assert not (tmp_path / "MUJOCO_LOG.TXT").exists()

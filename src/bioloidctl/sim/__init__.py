@@ -9,6 +9,14 @@ from __future__ import annotations
 
 from ..errors import MissingDependencyError
 
+#: MuJoCo's warnings of this process ("Nan, Inf or huge value in QACC …"): kept here instead of
+#: MuJoCo's default, which prints them and appends them to MUJOCO_LOG.TXT in the current folder
+WARNINGS: list[str] = []
+
+
+def _keep_warning(message) -> None:
+    WARNINGS.append(str(message).strip())
+
 
 def require_mujoco():
     """The ``mujoco`` module, or a one-line error naming the extra to install."""
@@ -18,6 +26,8 @@ def require_mujoco():
         raise MissingDependencyError(
             "simulation needs MuJoCo: pip install 'bioloidctl[sim]' (or pip install mujoco)"
         ) from None
+    if hasattr(mujoco, "set_mju_user_warning") and mujoco.get_mju_user_warning() is not _keep_warning:
+        mujoco.set_mju_user_warning(_keep_warning)  # no MUJOCO_LOG.TXT in the user's folder
     return mujoco
 
 
