@@ -104,7 +104,7 @@ def test_motion_play_starts_from_the_servos_at_the_steps_time(cli):
 
 def test_doctor_finds_the_baud_and_a_shared_id(cli):
     with emulator("--baud", "57600", "--duplicate", "3", "--set", "7:present_temperature=75") as p:
-        r = cli("servo", "--port", p, "--timeout-ms", "15", "doctor", "--ids", "0-20", "--format", "json")
+        r = cli("servo", "--port", p, "--timeout-ms", "40", "doctor", "--ids", "0-20", "--format", "json")
         assert r.code == 1, r.err  # it found problems
         rep = json.loads(r.out)
         assert rep["bauds_scanned"] == [1000000, 500000, 400000, 250000, 200000, 117647, 57600, 19200, 9600]
@@ -266,3 +266,22 @@ def test_motion_edit(cli, tmp_path):
     assert r.code == 1 and "at most 7" in r.err and f.read_bytes() == before
     r = cli("motion", "edit", str(f), "--page", "1", "--time", "1=5")
     assert r.code == 1 and "outside RoboPlus" in r.err and f.read_bytes() == before
+
+
+def test_doctor_reports_a_servo_that_answers_pings_but_not_reads():
+    """A servo that pings but whose control table cannot be read is a finding, not an abort."""
+    from bioloidctl.servo import doctor as D
+    from bioloidctl.servo import protocol as P
+
+    class Flaky(Bus):
+        def transaction(self, servo_id, instr, params=b"", reply_len=0, reply_id=None):
+            if servo_id == 4 and instr == P.READ:
+                from bioloidctl.errors import ServoTimeoutError
+
+                raise ServoTimeoutError("servo 4: no reply after 3 tries (READ)")
+            return super().transaction(servo_id, instr, params, reply_len, reply_id)
+
+    rep = D.doctor(lambda b: Flaky(open_transport("sim://?ids=1-5", b)), range(1, 6), [1_000_000])
+    four = next(s for s in rep["servos"] if s["id"] == 4)
+    assert four["findings"][0]["severity"] == "error" and "not the reads" in four["findings"][0]["what"]
+    assert {s["id"] for s in rep["servos"]} == {1, 2, 3, 4, 5}

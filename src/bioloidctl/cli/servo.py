@@ -418,11 +418,11 @@ def doctor_cmd(
                 {
                     "id": s["id"],
                     "baud": s["baud"],
-                    "model": s["model_name"],
-                    "fw": s["firmware"],
-                    "V": f"{s['voltage_v']:.1f}",
-                    "°C": s["temperature_c"],
-                    "torque": "on" if s["torque_enable"] else "off",
+                    "model": s.get("model_name", "-"),
+                    "fw": s.get("firmware", "-"),
+                    "V": f"{s['voltage_v']:.1f}" if "voltage_v" in s else "-",
+                    "°C": s.get("temperature_c", "-"),
+                    "torque": ("on" if s["torque_enable"] else "off") if "torque_enable" in s else "-",
                     "errors": ", ".join(s["errors"]) or "-",
                     "findings": len(s["findings"]),
                 }

@@ -12,7 +12,7 @@ import time
 from collections.abc import Callable, Iterable
 from typing import Any
 
-from ..errors import ServoError, ServoTimeoutError, UsageError
+from ..errors import BioloidError, ServoError, ServoTimeoutError, UsageError
 from . import protocol as P
 from .bus import Bus
 from .control_table import BY_NAME, TABLE_SIZE, baud_to_bps, bps_to_baud
@@ -191,7 +191,20 @@ def doctor(
             for i in ids:
                 kind, _err = probe(bus, i)
                 if kind == "ok":
-                    s = inspect(bus, i, (model_limits or {}).get(i))
+                    try:
+                        s = inspect(bus, i, (model_limits or {}).get(i))
+                    except BioloidError as exc:  # it answered the ping, not the reads: say so, go on
+                        s = {
+                            "id": i,
+                            "errors": [],
+                            "findings": [
+                                {
+                                    "severity": "error",
+                                    "what": f"answers a ping but not the reads of its control table ({exc.message})",
+                                    "fix": "check the cable and power; try a longer --timeout-ms",
+                                }
+                            ],
+                        }
                     s["baud"] = b
                     if b != CM510_BAUD:
                         s["findings"].append(
