@@ -130,6 +130,13 @@ def convert_command(
     scene.transparency.update(trans)
     for w in scene.warnings:
         warn(w)
+    _write_scene(scene, out, view)
+    emit_json({"output": str(out), "nodes": len(scene.nodes), "bytes": out.stat().st_size})
+
+
+def _write_scene(scene, out: Path, view: str) -> None:
+    """A composed scene to ``out`` by its extension: .glb/.gltf, .wrl or .png."""
+    ext = out.suffix.lower()
     if ext in (".glb", ".gltf"):
         from ..scene import gltf
 
@@ -142,7 +149,6 @@ def convert_command(
         from ..scene import preview
 
         preview.write_png(scene, out, view)
-    emit_json({"output": str(out), "nodes": len(scene.nodes), "bytes": out.stat().st_size})
 
 
 def _progress():
@@ -211,18 +217,7 @@ def _convert_part(
     scene.colors.update(dict(C.parse_color(c) for c in color))
     scene.transparency.update(dict(C.parse_transparency(t) for t in transparency))
     out.parent.mkdir(parents=True, exist_ok=True)
-    if ext in (".glb", ".gltf"):
-        from ..scene import gltf
-
-        gltf.write(scene, out)
-    elif ext == ".wrl":
-        from ..scene import vrml
-
-        vrml.write(scene, out)
-    else:
-        from ..scene import preview
-
-        preview.write_png(scene, out, view)
+    _write_scene(scene, out, view)
     mesh = scene.nodes[0].mesh
     emit_json(
         {
