@@ -115,13 +115,7 @@ def rpy_command(
         items.append(_convert(parse_numbers(angles, "--angles", (3,)), "--angles"))
     else:
         assert input is not None
-        base = "stdin" if input == "-" else input
-        for lineno, line in read_lines(input):
-            where = f"{base}:{lineno}"
-            vals = _record_values(line, where, frame)
-            if len(vals) not in counts:
-                raise UsageError(f"expected {' or '.join(map(str, counts))} numbers, got {len(vals)}", where=where)
-            items.append(_convert(vals, where))
+        items += _input_items(input, frame, counts)
     batch = input is not None
     if fmt is Format.json:
         emit_json(items if batch else items[0])
@@ -144,12 +138,22 @@ def rpy_command(
                 con.print("  " + "  ".join(f"{v:10.6f}".replace("-0.000000", " 0.000000") for v in row))
 
 
+def _input_items(source: str, frame: str | None, counts: tuple[int, ...]):
+    """The converted items of ``--input``, line by line (one-line errors naming the line)."""
+    base = "stdin" if source == "-" else source
+    for lineno, line in read_lines(source):
+        where = f"{base}:{lineno}"
+        vals = _record_values(line, where, frame)
+        if len(vals) not in counts:
+            raise UsageError(f"expected {' or '.join(map(str, counts))} numbers, got {len(vals)}", where=where)
+        yield _convert(vals, where)
+
+
 def _stream(source: str, frame: str | None, counts: tuple[int, ...], fmt: Format, header: list[str]) -> None:
     """``rpy --input`` in JSON, JSON Lines or CSV: 8192 lines at a time, written before reading on;
     a bad line stops the batch there (after the lines before it are written)."""
     import sys
 
-    base = "stdin" if source == "-" else source
     items: list[dict[str, Any]] = []
     state = {"first": True}
 
@@ -170,12 +174,8 @@ def _stream(source: str, frame: str | None, counts: tuple[int, ...], fmt: Format
     if fmt is Format.json:
         sys.stdout.write("[")
     try:
-        for lineno, line in read_lines(source):
-            where = f"{base}:{lineno}"
-            vals = _record_values(line, where, frame)
-            if len(vals) not in counts:
-                raise UsageError(f"expected {' or '.join(map(str, counts))} numbers, got {len(vals)}", where=where)
-            items.append(_convert(vals, where))
+        for item in _input_items(source, frame, counts):
+            items.append(item)
             if len(items) >= 8192:
                 flush()
     finally:
