@@ -10,7 +10,7 @@ import pytest
 
 from bioloidctl.errors import BioloidError
 from bioloidctl.motion import check as checkmod
-from bioloidctl.motion import mtn, playback
+from bioloidctl.motion import mtn, playback, timing
 from conftest import data_file
 
 OFFICIAL = "motions/bio_prm_humanoidtypea_en.mtn"
@@ -129,15 +129,17 @@ def test_profile_and_schedule():
     pages, loops = playback.sequence(m, 2)  # Bravo → 3 → 4
     assert [p.number for p in pages] == [2, 3, 4] and not loops
     segs = playback.schedule(pages)
-    total = sum(p.duration_s() for p in pages) - pages[0].steps[0].time_s / pages[0].speed_rate
+    first = timing.ramps(timing.move_ticks(pages[0], pages[0].steps[0]), pages[0].inertial_force)[0]
+    total = sum(p.duration_s() for p in pages) - timing.seconds(first)  # a cold start's first move
     assert segs[-1].t_end == pytest.approx(total)
     t, pos, pg, _ = playback.sample(segs, 100)
     assert pos.shape == (len(t), 26) and set(pg) == {2, 3, 4}
-    # every key frame is reached exactly at the end of its move
+    # every key frame is reached at the end of its move (within the unit the player's last
+    # ramp tick may leave)
     for s in segs:
         k = np.argmin(np.abs(t - (s.t0 + s.move_s)))
         if abs(t[k] - (s.t0 + s.move_s)) < 1e-9:
-            assert np.allclose(pos[k], s.end)
+            assert np.allclose(pos[k], s.end, atol=1.0)
 
 
 def test_speeds_reach_the_goal_in_time():

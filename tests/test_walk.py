@@ -143,7 +143,7 @@ def test_walk_mtn_validates_and_replays(cli, tmp_path, robot):
     from bioloidctl.motion import keyframes, playback
 
     pages, info = keyframes.to_pages(w.t_s, w.q_deg, robot.motor_ids, "w")
-    t, pos, _, _ = playback.sample(playback.schedule(pages), 125)
+    t, pos, _, _ = playback.sample(playback.schedule(pages), 1.0 / keyframes.TICK_S)  # the player's ticks
     back = playback.model_angles(robot.motor_ids, pos)
     ref = np.stack([np.interp(t, w.t_s, w.q_deg[:, j]) for j in range(w.q_deg.shape[1])], axis=1)
     assert np.abs(back - ref).max() == pytest.approx(info["max_error_deg"], abs=1e-6)

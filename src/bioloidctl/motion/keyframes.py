@@ -1,12 +1,13 @@
 """A sampled joint trajectory as RoboPlus pages: key frames the controller's interpolation turns
 back into the same trajectory.
 
-The trajectory is resampled on RoboPlus' 8 ms grid; key frames are chosen greedily, each as far
+The trajectory is resampled on the player's tick (1/128 s: a time byte at speed 32, which the
+text file writes as 8 ms); key frames are chosen greedily, each as far
 from the last as the straight line between them stays within ``tol_deg`` of every sample (and
 the step time within RoboPlus' 0.072…2.04 s); their values are then the least-squares fit of the
 straight lines to every tick (the ends kept), rounded to AX-12 units. The pages
 play with ``inertial_force`` 0, which makes the controller's move between key frames a straight
-line (``motion/playback.py``), 7 steps a page, linked by ``next``.
+line (``motion/timing.py``), 7 steps a page, linked by ``next``.
 """
 
 from __future__ import annotations
@@ -14,11 +15,14 @@ from __future__ import annotations
 import numpy as np
 
 from ..ax12 import position_from_deg
-from . import playback
+from . import playback, timing
 from .check import TIME_MAX_S, TIME_MIN_S
 from .mtn import MAX_PAGES, MAX_STEPS, N_IDS, Motion, MotionError, Page, Step
 
-TICK_S = 0.008
+#: the grid: one player tick, what a time byte lasts at speed rate 1
+TICK_S = timing.TICK_S
+#: what the text file writes for one time byte
+BYTE_S = 0.008
 
 
 def keyframe_indices(q: np.ndarray, tol_deg: float, min_ticks: int, max_ticks: int) -> list[int]:
@@ -77,8 +81,8 @@ def to_pages(
     q = np.asarray(q_deg, dtype=np.float64)
     grid = np.arange(0.0, t[-1] + 1e-9, TICK_S)
     qg = np.stack([np.interp(grid, t, q[:, j]) for j in range(q.shape[1])], axis=1)
-    min_ticks = round(TIME_MIN_S / TICK_S)
-    max_ticks = round(TIME_MAX_S / TICK_S)
+    min_ticks = round(TIME_MIN_S / BYTE_S)
+    max_ticks = round(TIME_MAX_S / BYTE_S)
     keys = keyframe_indices(qg, tol_deg, min_ticks, max_ticks)
     if len(keys) > MAX_PAGES * MAX_STEPS:
         raise MotionError(f"the trajectory needs {len(keys)} key frames, more than 255 pages of 7 steps hold")
@@ -89,8 +93,8 @@ def to_pages(
         for j, mid in enumerate(motor_ids):
             if mid < N_IDS:
                 row[mid] = int(pos[n, j])
-        dt = first_move_s if n == 0 else (k - keys[n - 1]) * TICK_S
-        steps.append(Step(tuple(row), 0.0, round(dt / TICK_S) * TICK_S))
+        ticks = round(first_move_s / TICK_S) if n == 0 else k - keys[n - 1]
+        steps.append(Step(tuple(row), 0.0, round(min(ticks, 255) * BYTE_S, 3)))
     pages = []
     chunks = [steps[i : i + MAX_STEPS] for i in range(0, len(steps), MAX_STEPS)]
     for i, ch in enumerate(chunks):
@@ -124,4 +128,4 @@ def motion_of(pages: list[Page], enable_ids: list[int]) -> Motion:
     return Motion(version="1.00", enable=enable, pages=tuple(allp))
 
 
-__all__ = ["TICK_S", "keyframe_indices", "motion_of", "to_pages"]
+__all__ = ["BYTE_S", "TICK_S", "keyframe_indices", "motion_of", "to_pages"]

@@ -56,15 +56,20 @@ class Page:
     inertial_force: int = 32
     steps: tuple[Step, ...] = ()
     line: int | None = field(default=None, compare=False)
+    #: 0x0A time base (RoboPlus, every text file), 0x00 speed base (the CM-5 Motion Editor's
+    #: binary files: a step's time byte is then a speed)
+    schedule: int = 0x0A
 
     @property
     def empty(self) -> bool:
         return not self.steps and not self.name.strip()
 
     def duration_s(self) -> float:
-        """Play time of the page: repeat × Σ(time + pause) / speed rate."""
-        rate = self.speed_rate if self.speed_rate > 0 else 1.0
-        return self.repeat * sum(s.time_s + s.pause_s for s in self.steps) / rate
+        """Play time of the page as ROBOTIS' player counts it: repeat × Σ(move + pause ticks)
+        of 1/128 s (see :mod:`bioloidctl.motion.timing`)."""
+        from .timing import page_ticks, seconds
+
+        return self.repeat * seconds(page_ticks(self))
 
 
 @dataclass(frozen=True)
@@ -75,6 +80,12 @@ class Motion:
     pages: tuple[Page, ...] = ()
     source: str | None = field(default=None, compare=False)
     normalised: tuple[str, ...] = field(default=(), compare=False)
+    #: pages of a binary image whose checksum fails: (page, why); they read as empty pages
+    bad_pages: tuple[tuple[int, str], ...] = field(default=(), compare=False)
+    #: page 0 of a controller image (the calibration offsets), raw; None for a text file
+    offsets: bytes | None = field(default=None, compare=False)
+    #: where it was read from: "text" (.mtn), "cm510" (a 131072-byte image), "cm5" (a 64 KiB file)
+    kind: str = field(default="text", compare=False)
 
     def page(self, number: int) -> Page:
         for p in self.pages:
@@ -109,6 +120,10 @@ def loads(data: bytes | str, source: str | None = None) -> Motion:
     if isinstance(data, str):
         data = data.encode("utf-8")
     where = source or "<mtn>"
+    from . import image
+
+    if image.kind_of(data) is not None:
+        return image.loads(data, source)
     if len(data) > MAX_BYTES:
         raise MotionError(f"{len(data)} bytes, over the {MAX_BYTES}-byte limit", where=where)
     text, notes = _decode(data)
@@ -356,8 +371,22 @@ def dumps(m: Motion) -> bytes:
     return (b"\xef\xbb\xbf" + data) if m.version == "1.01" else data
 
 
-def write(m: Motion, path: str | os.PathLike[str]) -> None:
+def is_image_path(path: str | os.PathLike[str]) -> bool:
+    """Whether ``path`` names a controller image (``.bin``) rather than a text ``.mtn``."""
+    return str(path).lower().endswith(".bin")
+
+
+def write(m: Motion, path: str | os.PathLike[str]) -> list[str]:
+    """Write ``m`` as a text ``.mtn``, or as a CM-510 image when ``path`` ends in ``.bin``;
+    returns what the image could not store exactly (empty for text)."""
+    if is_image_path(path):
+        from . import image
+
+        data, lost = image.dumps(m)
+        write_atomic(path, data)
+        return lost
     write_atomic(path, dumps(m))
+    return []
 
 
 def splice(data: bytes, pages: dict[int, Page]) -> bytes:

@@ -1,11 +1,10 @@
 """Play a page (and its linked pages): the schedule of key frames and the motion between them.
 
-Interpolation model (the CM-510's exact profile is not published): each step moves every joint
-from the previous key frame to this one in ``time / speed_rate`` seconds with a trapezoidal
-velocity profile whose acceleration and deceleration ramps last ``inertial_force × 8 ms`` (capped
-at half the move), then holds for ``pause / speed_rate``. This is how the open-source
-DARWIN-OP "Action" module, which plays the same page format, uses its acceleration parameter;
-RoboPlus additionally blends consecutive moves in the same direction, which is not modelled.
+Timing and shape are ROBOTIS' player's (:mod:`bioloidctl.motion.timing`: 1/128 s ticks, moves of
+``time × speed / 32`` ticks, pauses of ``pause × 32 / speed``, ``accel`` ramps, joints that keep
+their direction into the next step without stopping, the first step from the present pose,
+undriven ids left alone). :func:`schedule` gives the steps on that time line and :func:`sample`
+the per-tick goal positions at any rate.
 """
 
 from __future__ import annotations
@@ -16,9 +15,10 @@ import numpy as np
 
 from ..ax12 import deg_from_position
 from .check import link_chain
+from . import timing
 from .mtn import Motion, Page
 
-RAMP_UNIT_S = 0.008
+RAMP_UNIT_S = timing.TICK_S  # one accel unit: a player tick
 
 
 @dataclass(frozen=True)
@@ -68,26 +68,64 @@ def sequence_loops(m: Motion, page: int, loops: int = 1, take_exit: bool = True)
     return [m.page(p) for p in played]
 
 
-def schedule(pages: list[Page], start: np.ndarray | None = None, lead_in: bool = False) -> list[Segment]:
-    """Key-frame segments of ``pages`` (each repeated ``repeat`` times). The first move starts from
-    ``start`` (26 positions), or from the first step itself: its move then takes no time, or with
-    ``lead_in`` its full time holding that key frame (so the timeline lasts what ``motion info``
-    says a page lasts: repeat × Σ(time + pause) / speed rate)."""
-    segs: list[Segment] = []
-    t = 0.0
-    prev = None if start is None else np.asarray(start, dtype=np.float64)
+class Schedule(list):
+    """The :class:`Segment` list of :func:`schedule`, which also remembers what it plays (so
+    :func:`sample` replays the player tick by tick)."""
+
+    pages: list[Page]
+    start: np.ndarray | None
+    driven: np.ndarray | None
+    cut: int  # ticks dropped at the front (a cold start's first move)
+    played: timing.Played
+
+
+def schedule(
+    pages: list[Page],
+    start: np.ndarray | None = None,
+    lead_in: bool = False,
+    enable=None,
+    section_ticks: bool = False,
+) -> Schedule:
+    """The steps of ``pages`` (each repeated ``repeat`` times) on ROBOTIS' player's time line.
+    The first move starts from ``start`` (26 positions, the present pose), or from the first
+    key frame itself: that move then takes no time, or with ``lead_in`` its full time holding
+    the key frame (so the timeline lasts what ``motion info`` says). ``enable`` (26 flags, the
+    file's enable row): ids not enabled are never driven and keep their start value."""
+    driven = None if enable is None else np.asarray(enable, dtype=bool)
+    first = None
     for p in pages:
-        rate = p.speed_rate if p.speed_rate > 0 else 1.0
-        ramp = p.inertial_force * RAMP_UNIT_S / rate
-        for _ in range(max(1, p.repeat)):
-            for k, s in enumerate(p.steps, 1):
-                end = np.asarray(s.positions, dtype=np.float64)
-                move = s.time_s / rate
-                if prev is None:
-                    prev, move = end, (move if lead_in else 0.0)
-                segs.append(Segment(p.number, k, t, move, s.pause_s / rate, prev, end, min(ramp, move / 2)))
-                t += move + s.pause_s / rate
-                prev = end
+        if p.steps:
+            first = np.asarray(p.steps[0].positions, dtype=np.float64)
+            break
+    begin = first if start is None else np.asarray(start, dtype=np.float64)
+    played = timing.play(pages, begin, driven, section_ticks)
+    cut = 0
+    if start is None and not lead_in and played.steps:
+        cut = played.steps[0].move
+    segs = Schedule()
+    n_steps = len(played.steps)
+    for j, sp in enumerate(played.steps):
+        t0 = max(0, sp.tick0 - cut) if j else 0
+        move = sp.move - (cut if j == 0 else 0)
+        if section_ticks:
+            move += 3
+            if sp.pause:
+                move += 1
+        nxt_t0 = (played.steps[j + 1].tick0 - cut) if j + 1 < n_steps else len(played.times) - 1 - cut
+        pause_s = max(0.0, timing.seconds(nxt_t0 - t0 - move))
+        segs.append(
+            Segment(
+                sp.page,
+                sp.step,
+                timing.seconds(t0),
+                timing.seconds(move),
+                pause_s,
+                sp.start.astype(np.float64),
+                sp.end.astype(np.float64),
+                timing.seconds(sp.accel),
+            )
+        )
+    segs.pages, segs.start, segs.driven, segs.cut, segs.played = list(pages), start, driven, cut, played
     return segs
 
 
@@ -126,6 +164,8 @@ def sample(segs: list[Segment], rate_hz: float) -> tuple[np.ndarray, np.ndarray,
     page ``(K,)`` and step ``(K,)`` of each sample."""
     if not segs:
         return np.zeros(0), np.zeros((0, 26)), np.zeros(0, int), np.zeros(0, int)
+    if isinstance(segs, Schedule):
+        return _sample_played(segs, rate_hz)
     total = segs[-1].t_end
     times = np.arange(0.0, total + 1e-9, 1.0 / rate_hz)
     if times[-1] < total - 1e-9:
@@ -142,6 +182,25 @@ def sample(segs: list[Segment], rate_hz: float) -> tuple[np.ndarray, np.ndarray,
     pos = start[idx] + f[:, None] * (end[idx] - start[idx])
     page = np.array([s.page for s in segs])[idx]
     step = np.array([s.step for s in segs])[idx]
+    return times, pos, page, step
+
+
+def _sample_played(segs: Schedule, rate_hz: float):
+    """The player's per-tick goals resampled at ``rate_hz`` (linear between ticks)."""
+    pl = segs.played
+    times_t = pl.times[segs.cut :] - pl.times[segs.cut]
+    pos_t = pl.pos[segs.cut :]
+    total = float(times_t[-1]) if len(times_t) else 0.0
+    times = np.arange(0.0, total + 1e-9, 1.0 / rate_hz)
+    if len(times) == 0 or times[-1] < total - 1e-9:
+        times = np.append(times, total)
+    pos = np.empty((len(times), pos_t.shape[1]))
+    for i in range(pos_t.shape[1]):
+        pos[:, i] = np.interp(times, times_t, pos_t[:, i])
+    k = np.clip(np.searchsorted(times_t, times + 1e-12, side="right") - 1, 0, len(times_t) - 1)
+    # a sample belongs to the step whose move it is in (row 0, the start, to the first step)
+    page = pl.page[segs.cut :][np.minimum(k + 1, len(times_t) - 1)]
+    step = pl.step[segs.cut :][np.minimum(k + 1, len(times_t) - 1)]
     return times, pos, page, step
 
 

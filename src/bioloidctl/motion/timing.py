@@ -1,0 +1,240 @@
+"""How ROBOTIS' player times and shapes a page: the one schedule every command uses.
+
+Rules and their source — ROBOTIS' ``Framework/src/motion/modules/Action.cpp`` (DARwIn-OP), which
+plays this page format (``../shared/docs/cm510.md`` §5); whether the CM-510's closed firmware does
+exactly this is not public (ROBOTIS wrote both):
+
+* the player ticks at 1/128 s (7.8125 ms: "/7.8msec == *128");
+* time base (schedule 0x0A, every RoboPlus file): a step's move lasts ``time × speed / 32`` ticks
+  (integer, ``>> 5``) and its pause ``pause × 32 / speed`` ticks, ``speed = int(32 / speed rate)``
+  — the rate shortens moves and lengthens pauses; ``time`` and ``pause`` are the bytes the text
+  file writes as multiples of 8 ms;
+* speed base (schedule 0x00, the CM-5 Motion Editor's files): the move lasts
+  ``maxAngle × 40 / (speed256 × 3)`` ticks, ``speed256 = time × speed / 32`` (at least 1) and
+  ``maxAngle`` the largest joint travel of the step;
+* ``accel`` ticks of acceleration and of deceleration; a move of at most two ramps gets ramps of
+  ``(ticks − 1) / 2``, and a move that leaves no ramp is no move (0 ticks);
+* a joint that keeps its direction into the next step with no pause does not stop between the
+  steps (``NONE_ZERO_FINISH``); it stops where its direction changes, at a pause, or at the end;
+* the first step starts from the present goal positions; ids not driven (the page's disabled
+  ids, 0x4000) are not written and keep their value.
+
+:func:`play` reproduces the per-tick integer arithmetic of that player (positions in AX-12 units)
+over a sequence of pages. One difference is a choice, configurable: ``Action.cpp`` spends one
+extra call on each change of section (3 a move, 1 more after a pause, 1 at the start); by
+default the schedule counts moves and pauses only — what the page's numbers say, and what
+RoboPlus' arithmetic gives (page 14 of the official file: 60 + 61 ticks = 0.945 s) — and
+``section_ticks=True`` adds them.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+
+TICK_S = 1.0 / 128.0
+TIME_BASE = 0x0A
+SPEED_BASE = 0x00
+N_IDS = 26
+
+
+def seconds(ticks: int | float) -> float:
+    return float(ticks) * TICK_S
+
+
+def speed_of(page) -> int:
+    """The page's speed byte: ``int(32 / speed rate)`` (1…255)."""
+    rate = page.speed_rate if page.speed_rate > 0 else 1.0
+    return max(1, min(255, int(32.0 / rate + 1e-9)))
+
+
+def _byte(seconds_: float) -> int:
+    return max(0, min(255, round(seconds_ / 0.008)))
+
+
+def pause_ticks(page, step) -> int:
+    return (_byte(step.pause_s) << 5) // speed_of(page)
+
+
+def move_ticks(page, step, travel: int = 0) -> int:
+    """Ticks of a step's move before the ramp rule (``travel``: the largest joint travel in
+    position units, used by speed-base pages only)."""
+    speed256 = (_byte(step.time_s) * speed_of(page)) >> 5
+    if page.schedule == TIME_BASE:
+        return speed256
+    return (int(travel) * 40) // (max(1, speed256) * 3)
+
+
+def ramps(total: int, accel: int) -> tuple[int, int]:
+    """(move ticks, ramp ticks) after the player's rule for short moves."""
+    if total <= 2 * accel:
+        if total == 0:
+            return 0, 0
+        accel = (total - 1) >> 1
+        if accel == 0:
+            return 0, 0
+    return total, accel
+
+
+def page_ticks(page) -> int:
+    """Ticks of one round of ``page``: Σ (move + pause). Speed-base moves are measured from the
+    previous step of the page (the first from the last, as when the page repeats)."""
+    total = 0
+    prev = page.steps[-1].positions if page.steps else None
+    for s in page.steps:
+        travel = max((abs(a - b) for a, b in zip(s.positions, prev)), default=0) if page.schedule != TIME_BASE else 0
+        total += ramps(move_ticks(page, s, travel), page.inertial_force)[0] + pause_ticks(page, s)
+        prev = s.positions
+    return total
+
+
+@dataclass(frozen=True)
+class StepPlan:
+    """One step as played: where it sits on the tick line and what it does."""
+
+    page: int
+    step: int  # 1-based
+    tick0: int  # the tick its move starts
+    move: int  # move ticks (after the ramp rule)
+    accel: int  # ramp ticks
+    pause: int  # pause ticks
+    start: np.ndarray  # (26,) the targets before the step
+    end: np.ndarray  # (26,) the step's targets (undriven ids keep theirs)
+
+
+@dataclass
+class Played:
+    """Per-tick goal positions: ``times (K+1,)`` seconds, ``pos (K+1, 26)`` AX-12 units (row 0 is
+    the start), ``page``/``step (K+1,)`` the step each row belongs to, and the step plans."""
+
+    times: np.ndarray
+    pos: np.ndarray
+    page: np.ndarray
+    step: np.ndarray
+    steps: list[StepPlan]
+
+
+def _tdiv(a, b):
+    """C's integer division (toward zero) of int64 arrays by positive ``b``."""
+    a = np.asarray(a, dtype=np.int64)
+    return np.sign(a) * (np.abs(a) // b)
+
+
+def _short(x):
+    return ((np.asarray(x, dtype=np.int64) + 32768) & 0xFFFF) - 32768
+
+
+def play(
+    pages: Sequence,
+    start: np.ndarray | None = None,
+    driven: Sequence[int] | np.ndarray | None = None,
+    section_ticks: bool = False,
+) -> Played:
+    """Play ``pages`` (in order, each ``repeat`` times) from ``start`` (26 positions; default the
+    first step's) as ROBOTIS' player does. ``driven`` (26 flags, default all): the ids written."""
+    seq = []
+    for p in pages:
+        for _ in range(max(1, p.repeat)):
+            for k, s in enumerate(p.steps, 1):
+                seq.append((p, k, s))
+    drv = np.ones(N_IDS, bool) if driven is None else np.asarray(driven, dtype=bool)[:N_IDS]
+    if start is None:
+        start = np.asarray(seq[0][2].positions, dtype=np.int64) if seq else np.full(N_IDS, 512, np.int64)
+    value = np.rint(np.asarray(start, dtype=np.float64)).astype(np.int64)
+    rows: list[np.ndarray] = [value.copy()]
+    pg_rows, st_rows = [seq[0][0].number if seq else 0], [1 if seq else 0]
+    plans: list[StepPlan] = []
+    target = value.copy()
+    last_out = np.zeros(N_IDS, np.int64)
+    goal = np.zeros(N_IDS, np.int64)
+    tick = 0
+
+    def emit(n_rows: int, pnum: int, snum: int) -> None:
+        pg_rows.extend([pnum] * n_rows)
+        st_rows.extend([snum] * n_rows)
+
+    for j, (p, k, s) in enumerate(seq):
+        pos = np.asarray(s.positions, dtype=np.int64)
+        cur = np.where(drv, pos, target)
+        begin = target.copy()
+        prev = target
+        startv = target.copy()  # the player starts each step from the previous target
+        target = cur
+        moving = target - startv
+        if j + 1 < len(seq):
+            nxt = np.where(drv, np.asarray(seq[j + 1][2].positions, dtype=np.int64), cur)
+            finished = False
+        else:
+            nxt, finished = cur, True
+        P = pause_ticks(p, s)
+        keeps = ((prev < cur) & (cur < nxt)) | ((prev > cur) & (cur > nxt))
+        zero = ~keeps | bool(P) | finished
+        travel = int(np.abs(moving[drv]).max()) if drv.any() else 0
+        T, a = ramps(move_ticks(p, s, travel), p.inertial_force)
+        plans.append(StepPlan(p.number, k, tick, T, a, P, begin, cur.copy()))
+        pre2, main2 = 2 * a, 2 * T - 2 * a
+        div1, div2 = max(1, pre2 + 2 * main2), max(1, 2 * main2)
+        l_move = _tdiv(moving * 2560, 12)
+        l_pre = last_out * pre2
+        main_speed = np.where(zero, _short(_tdiv(l_move - l_pre, div2)), _short(_tdiv(l_move - l_pre, div1)))
+        main_speed = np.clip(main_speed, -1023, 1023)
+        accel_angle = np.zeros(N_IDS, np.int64)
+        main_angle = np.zeros(N_IDS, np.int64)
+        still = moving == 0
+        sections = (("pre", a), ("main", T - 2 * a), ("post", a), ("pause", P))
+        for name, num in sections:
+            if name == "main":
+                if num >= 0:
+                    keep_angle = (
+                        np.zeros(N_IDS, np.int64) if T - a == 0 else _short(_tdiv((moving - accel_angle) * num, T - a))
+                    )
+                    zero_angle = moving - accel_angle - _short(_tdiv(main_speed * a * 12, 5) >> 8)
+                    main_angle = np.where(zero, zero_angle, keep_angle)
+            elif name == "post":
+                main_angle = moving - main_angle - accel_angle
+            elif name == "pause" and P == 0:
+                break
+            if section_ticks and (name != "pause" or P):
+                rows.append(value.copy())
+                emit(1, p.number, k)
+                tick += 1
+            for c in range(1, max(0, num) + 1):
+                if name == "pre":
+                    iN = _short(_tdiv((main_speed - last_out) * c, num))
+                    g = last_out + iN
+                    acc = _short(_tdiv((last_out + (iN >> 1)) * c * 144, 15) >> 9)
+                    accel_angle = np.where(still, accel_angle, acc)
+                    out = np.where(still, startv, startv + acc)
+                    goal = np.where(still, goal, g)
+                elif name == "main":
+                    out = np.where(still, startv, startv + _short(_tdiv(main_angle * c, num)))
+                    goal = np.where(still, goal, main_speed)
+                elif name == "post":
+                    if c == num - 1:
+                        out = np.where(still, startv, target)
+                    else:
+                        iN = _short(_tdiv((0 - last_out) * c, num))
+                        zpos = startv + _short(_tdiv((last_out + (iN >> 1)) * c * 144, 15) >> 9)
+                        kpos = startv + _short(_tdiv(main_angle * c, num))
+                        out = np.where(still, startv, np.where(zero, zpos, kpos))
+                        goal = np.where(still, goal, np.where(zero, last_out + iN, main_speed))
+                else:
+                    out = value
+                value = np.where(drv, out, value)
+                rows.append(value.copy())
+                emit(1, p.number, k)
+                tick += 1
+            # end of the section: the player restarts from where it is, at the speed it has
+            startv = value.copy()
+            last_out = goal.copy()
+            if name == "pause":
+                last_out = np.zeros(N_IDS, np.int64)
+    if section_ticks and seq:
+        rows.append(value.copy())
+        emit(1, seq[-1][0].number, seq[-1][1])
+        tick += 1
+    pos = np.asarray(rows, dtype=np.float64)
+    times = np.arange(len(rows), dtype=np.float64) * TICK_S
+    return Played(times, pos, np.asarray(pg_rows), np.asarray(st_rows), plans)
