@@ -91,7 +91,8 @@ def encode_page(p: Page, enable: tuple[int, ...]) -> tuple[bytes, list[str]]:
     speed = speed_byte(p.speed_rate)
     if abs(32.0 / speed - p.speed_rate) > 1e-9:
         lost.append(
-            f"page {p.number}: speed rate {p.speed_rate:g} is stored as speed {speed} (reads back as {32.0 / speed:.4g})"
+            f"page {p.number}: speed rate {p.speed_rate:g} is stored as speed {speed} "
+            f"(reads back as {32.0 / speed:.4g})"
         )
     buf[22] = speed
     buf[24] = p.inertial_force & 0xFF
@@ -104,7 +105,8 @@ def encode_page(p: Page, enable: tuple[int, ...]) -> tuple[bytes, list[str]]:
         off = 64 + 64 * k
         if k < len(steps):
             s = steps[k]
-            pos = [(v & 0x3FF) | (0 if (i < len(enable) and enable[i]) else INVALID_BIT) for i, v in enumerate(s.positions)]
+            on = [i < len(enable) and bool(enable[i]) for i in range(len(s.positions))]
+            pos = [(v & 0x3FF) | (0 if on[i] else INVALID_BIT) for i, v in enumerate(s.positions)]
             pos += [0] * (31 - len(pos))
             for what, v in (("pause", s.pause_s), ("time", s.time_s)):
                 b = time_byte(v)

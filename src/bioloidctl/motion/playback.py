@@ -14,11 +14,9 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..ax12 import deg_from_position
-from .check import link_chain
 from . import timing
+from .check import link_chain
 from .mtn import Motion, Page
-
-RAMP_UNIT_S = timing.TICK_S  # one accel unit: a player tick
 
 
 @dataclass(frozen=True)
