@@ -250,8 +250,9 @@ def test_motion_edit(cli, tmp_path):
             "--copy-to", "240")  # fmt: skip
     assert r.code == 0, r.err
     m = mtn.load(f)
-    assert m.page(1).name == "Deep bow" and len(m.page(1).steps) == 5 and m.page(1).steps[0].time_s == 0.496
-    assert m.page(240).steps == m.page(1).steps and (tmp_path / "m.mtn.bak").read_bytes() == src.read_bytes()
+    # --copy-to: the edited page lands on 240, page 1 stays as read
+    assert m.page(240).name == "Deep bow" and len(m.page(240).steps) == 5 and m.page(240).steps[0].time_s == 0.496
+    assert m.page(1) == orig.page(1) and (tmp_path / "m.mtn.bak").read_bytes() == src.read_bytes()
     assert m.page(2) == orig.page(2)
     poses = cli("ik", "--chain", "r_leg", "--target", "-38.5 -200 10", "--pry", "0 0 0", "--format", "jsonl")
     assert poses.code == 0, poses.err

@@ -1,4 +1,4 @@
-"""``bioloidctl motion …``: RoboPlus .mtn files: info, validate, fk, play."""
+"""``bioloidctl motion …``: RoboPlus .mtn files and CM-510 images: info, validate, fk, play, convert."""
 
 from __future__ import annotations
 
@@ -54,6 +54,7 @@ def _page_record(p: mtn.Page, ids: list[int]) -> dict[str, Any]:
         "inertial_force": p.inertial_force,
         "compliance": {str(i): p.compliance[i] for i in ids},
         "duration_s": round(p.duration_s(), 6),
+        "schedule": "time" if p.schedule == 0x0A else "speed",
     }
 
 
@@ -80,7 +81,9 @@ def info_cmd(
                 "version": m.version,
                 "enabled_ids": ids,
                 "page_count": len(m.pages),
+                "format": m.kind,
                 "normalised": list(m.normalised),
+                "bad_pages": [{"page": k, "why": why} for k, why in m.bad_pages],
                 "pages": [_page_record(p, ids) for p in pages],
                 "links": links,
             }
@@ -90,6 +93,8 @@ def info_cmd(
     con.print(f"{path}: version {m.version}, {len(m.pages)} pages, ids {ids[0]}…{ids[-1]}" if ids else str(path))
     for note in m.normalised:
         err_console.print(f"note: normalised {note}", markup=False)
+    for k, why in m.bad_pages:
+        err_console.print(f"warning: page {k} is not a motion: {why}", markup=False)
     from rich.table import Table
 
     t = Table(show_edge=False, header_style="bold")
@@ -497,6 +502,63 @@ def export_cmd(
     )
 
 
+@motion_app.command("convert")
+@handle_errors
+def convert_cmd(
+    path: Path = typer.Argument(..., help="A text .mtn, a CM-510 image (.bin) or a CM-5 binary .mtn (by content)."),
+    out: Path = typer.Option(..., "-o", "--out", help="OUT.bin (a CM-510 motion image) or OUT.mtn (RoboPlus text)."),
+    offsets: Optional[Path] = typer.Option(
+        None, "--offsets", help="Take page 0 (the calibration offsets) from this CM-510 image (.bin)."
+    ),
+) -> None:
+    """Convert between the text .mtn, the CM-510 motion image (131072 bytes: 256 pages of 512,
+    page 0 the offsets) and, for reading, the CM-5 Motion Editor's 64 KiB binary .mtn. Prints
+    JSON (input, output, formats, pages, bad_pages, not_exact); what an image cannot store
+    exactly (a speed rate's byte, a time off the 8 ms grid, a long name) is said on stderr."""
+    from ..motion import image
+
+    m = mtn.load(path)
+    for k, why in m.bad_pages:
+        warn(f"page {k} is not a motion ({why}): written as an empty page")
+    page0 = None
+    if offsets is not None:
+        src = mtn.read_bytes(offsets)
+        if image.kind_of(src) != "cm510":
+            raise mtn.MotionError("not a CM-510 image (131072 bytes)", where=f"--offsets {offsets}")
+        page0 = image.page_bytes(src, 0)
+    if mtn.is_image_path(out):
+        data, lost = image.dumps(m, page0)
+        kind = "cm510"
+    else:
+        if page0 is not None:
+            raise UsageError("a text .mtn carries no offsets page", where="--offsets")
+        lost = [
+            f"page {p.number}: speed-base schedule (CM-5) written as time base"
+            for p in m.pages
+            if p.steps and p.schedule != 0x0A
+        ]
+        if m.offsets is not None:
+            lost.append("page 0 (the offsets) is not carried by a text .mtn")
+        data, kind = mtn.dumps(m), "text"
+    from ..fileio import write_atomic
+
+    write_atomic(out, data)
+    for why in lost:
+        warn(f"not exact: {why}")
+    emit_json(
+        {
+            "input": str(path),
+            "input_format": m.kind,
+            "output": str(out),
+            "output_format": kind,
+            "bytes": len(data),
+            "pages": sum(1 for p in m.pages if p.steps),
+            "bad_pages": [{"page": k, "why": why} for k, why in m.bad_pages],
+            "not_exact": lost,
+        }
+    )
+
+
 def _time_pairs(items: list[str]) -> list[tuple[int, float]]:
     out = []
     for it in items:
@@ -515,7 +577,9 @@ def edit_cmd(
     page: int = typer.Option(..., "--page", "-p", help="The page to edit (1-based)."),
     name: Optional[str] = typer.Option(None, "--name", help="New page name."),
     mirror: bool = typer.Option(False, "--mirror", help="Mirror the page left↔right (the model's mirror pairs)."),
-    copy_to: Optional[int] = typer.Option(None, "--copy-to", help="Write the (edited) page over page M as well."),
+    copy_to: Optional[int] = typer.Option(
+        None, "--copy-to", help="Write the edited page over page M instead (page N stays as read)."
+    ),
     insert_steps: Optional[Path] = typer.Option(
         None, "--insert-steps", help="JSON Lines of poses (as fk/ik/walk write them), one step each ('-' = stdin)."
     ),
@@ -528,7 +592,8 @@ def edit_cmd(
     model: Optional[Path] = opt.ModelOpt,
     limits: Optional[Path] = opt.LimitsOpt,
 ) -> None:
-    """Edit one page: --name, --mirror, --delete-step, --insert-steps, --time, then --copy-to.
+    """Edit one page: --name, --mirror, --delete-step, --insert-steps, --time; --copy-to M writes
+    the result to page M and leaves page N as read. A CM-510 image (.bin) is edited in place too.
     Every other page comes out byte for byte as read; the result must re-read as edited and pass
     the joint limits (each step is checked) or nothing is written; the old file is kept as
     FILE.bak when editing in place."""
@@ -580,11 +645,11 @@ def edit_cmd(
     for k, sec in _time_pairs(times):
         p = E.set_time(p, k, sec)
     edited = {page: p}
-    if copy_to is not None:
+    if copy_to is not None:  # the edited page goes to M; page N stays as read
         if copy_to == page:
             raise UsageError("--copy-to names the page being edited")
         m.page(copy_to)  # must exist
-        edited[copy_to] = replace(p, number=copy_to)
+        edited = {copy_to: replace(p, number=copy_to)}
     lim = robot.limits_deg()
     lims = {mid: (float(lim[j, 0]), float(lim[j, 1])) for j, mid in enumerate(robot.motor_ids)}
     probe = replace(m, pages=tuple(edited.get(q.number, q) for q in m.pages))

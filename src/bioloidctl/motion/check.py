@@ -29,9 +29,11 @@ def check(m: Motion, ids: list[int], limits_deg: dict[int, tuple[float, float]])
 
     ``joint_limit`` (page, step, id, value_deg, limit_deg, excess_deg), ``broken_link`` (page,
     link, target), ``loop`` (pages; only loops with no exit page anywhere on them),
-    ``disabled_moves`` (id, pages), ``too_many_steps`` (page, steps), ``timing`` (page, step, what).
+    ``disabled_moves`` (id, pages), ``too_many_steps`` (page, steps), ``timing`` (page, step, what),
+    ``bad_page`` (page, why: a page of a controller image whose checksum fails; never read as a
+    motion).
     """
-    out: list[dict[str, Any]] = []
+    out: list[dict[str, Any]] = [{"kind": "bad_page", "page": k, "why": why} for k, why in m.bad_pages]
     numbers = {p.number for p in m.pages}
     for p in m.pages:
         if not p.steps:
@@ -60,6 +62,8 @@ def check(m: Motion, ids: list[int], limits_deg: dict[int, tuple[float, float]])
         if len(p.steps) > MAX_STEPS:
             out.append({"kind": "too_many_steps", "page": p.number, "steps": len(p.steps)})
         for k, s in enumerate(p.steps):
+            if p.schedule != 0x0A:
+                continue  # speed base: the time byte is a speed
             if not TIME_MIN_S - 1e-9 <= s.time_s <= TIME_MAX_S + 1e-9:
                 out.append({"kind": "timing", "page": p.number, "step": k + 1, "what": f"time {s.time_s} s"})
             if s.pause_s > PAUSE_MAX_S + 1e-9:

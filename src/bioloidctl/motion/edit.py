@@ -94,11 +94,20 @@ def save(original: bytes, edited: dict[int, Page], out: str | os.PathLike[str], 
     """Write the original with ``edited`` pages replaced to ``out`` (atomically); ``backup``
     keeps the file that was there as ``<out>.bak``. Returns the bytes written (they re-read to
     the edited motion)."""
-    data = splice(original, edited)
-    m = loads(data)  # what we write must read back: the edited pages, every other page as before
-    for n, p in edited.items():
-        if replace(m.page(n), line=None) != replace(p, line=None):
-            raise MotionError(f"page {n} does not read back as edited (a bug): nothing written")
+    from . import image
+
+    if image.kind_of(original) is not None:  # a controller image: the pages' bytes re-encoded
+        enable = loads(original).enable
+        data = image.splice(original, edited, enable)
+        for n, p in edited.items():
+            if image.page_bytes(data, n) != image.encode_page(replace(p, number=n), enable)[0]:
+                raise MotionError(f"page {n} does not read back as edited (a bug): nothing written")
+    else:
+        data = splice(original, edited)
+        m = loads(data)  # what we write must read back: the edited pages, every other page as before
+        for n, p in edited.items():
+            if replace(m.page(n), line=None) != replace(p, line=None):
+                raise MotionError(f"page {n} does not read back as edited (a bug): nothing written")
     target = Path(out)
     if backup and target.exists():
         shutil.copy2(target, target.with_name(target.name + ".bak"))

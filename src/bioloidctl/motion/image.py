@@ -133,13 +133,15 @@ def decode_page(data: bytes, number: int) -> tuple[Page, tuple[int, ...], list[s
     speed = data[22] or 32
     if not data[22]:
         notes.append(f"page {number}: speed 0 read as 32")
-    levels = []
+    levels, differ = [], []
     for i in range(N_IDS):
         b = data[32 + i]
         hi, lo = b >> 4, b & 0x0F
         if hi != lo:
-            notes.append(f"page {number}: id {i} compliance CW {hi} / CCW {lo} differ (CW kept)")
+            differ.append(str(i))
         levels.append(hi if 1 <= hi <= 7 else 5)
+    if differ:
+        notes.append(f"page {number}: CW and CCW compliance differ for ids {','.join(differ)} (CW kept)")
     steps = []
     driven = [0] * N_IDS
     for k in range(nsteps):
@@ -247,13 +249,34 @@ def dumps(m: Motion, offsets: bytes | None = None) -> tuple[bytes, list[str]]:
     by_number = {p.number: p for p in m.pages}
     if len(m.pages) > MAX_PAGES:
         raise MotionError(f"{len(m.pages)} pages, the controller holds {MAX_PAGES}", where=m.source)
+    rates: dict[tuple[float, int], list[int]] = {}
     for k in range(1, MAX_PAGES + 1):
         p = by_number.get(k, Page(k))
         b, why = encode_page(p, m.enable)
-        lost += why
+        for w in why:
+            if " is stored as speed " in w:  # one line a speed rate, with its pages
+                rates.setdefault((p.speed_rate, b[22]), []).append(k)
+            else:
+                lost.append(w)
         out += b
     assert len(out) == CM510_BYTES
+    for (rate, speed), pages in sorted(rates.items()):
+        lost.append(
+            f"speed rate {rate:g} is stored as speed {speed} (reads back as {32.0 / speed:.4g}) "
+            f"on {len(pages)} page(s): {_ranges(pages)}"
+        )
     return bytes(out), lost
+
+
+def _ranges(numbers: list[int]) -> str:
+    out, i = [], 0
+    while i < len(numbers):
+        j = i
+        while j + 1 < len(numbers) and numbers[j + 1] == numbers[j] + 1:
+            j += 1
+        out.append(str(numbers[i]) if i == j else f"{numbers[i]}-{numbers[j]}")
+        i = j + 1
+    return ",".join(out)
 
 
 def page_bytes(image: bytes, number: int) -> bytes:
