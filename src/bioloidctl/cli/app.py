@@ -60,6 +60,7 @@ _SOURCES: dict[str, tuple[str, str, bool]] = {
     "walk": ("walk", "walk_command", False),
     "view": ("view", "view_command", False),
     "servo": ("servo", "servo_app", True),
+    "controller": ("controller", "controller_app", True),
     "motion": ("motion", "motion_app", True),
     "sim": ("sim", "sim_app", True),
 }

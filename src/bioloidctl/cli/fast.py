@@ -35,7 +35,8 @@ COMMANDS: tuple[tuple[str, str], ...] = (
     ("walk", "Generate a walk (ZMP preview control): JSON Lines, .mtn pages, GLB, a report."),
     ("view", "The robot in the browser: pose editor, IK handles, motions, live servos."),
     ("servo", "Drive AX-12 servos (Dynamixel Protocol 1.0), or emulate a bus."),
-    ("motion", "RoboPlus .mtn motion files: info, validate, fk, edit, play, export."),
+    ("controller", "The CM-510/530: info, upload and download motion pages, play, terminal, emulate."),
+    ("motion", "RoboPlus .mtn motion files and CM-510 images: info, validate, fk, edit, play, export, convert."),
     ("sim", "Physics simulation (MuJoCo): hold a pose or play a page; does it fall?"),
 )
 ROOT_HELP = "Models, kinematics, workspaces, 3-D conversion, motions and servos of the Bioloid Premium type A."

@@ -155,6 +155,18 @@ class SerialTransport:
             raise PortError(f"read failed: {exc}", where=self.name) from None
         return bytes(out)
 
+    def read_some(self, n: int, timeout: float) -> bytes:
+        """Up to ``n`` bytes: what has arrived, as soon as one has (b"" at the deadline)."""
+        try:
+            self.ser.timeout = max(0.0, timeout)
+            first = self.ser.read(1)
+            if not first:
+                return b""
+            more = min(n - 1, self.ser.in_waiting)
+            return first + (self.ser.read(more) if more > 0 else b"")
+        except (self._serial.SerialException, OSError) as exc:
+            raise PortError(f"read failed: {exc}", where=self.name) from None
+
     def reset_input(self) -> None:
         try:
             self.ser.reset_input_buffer()

@@ -1,0 +1,352 @@
+"""``bioloidctl controller …``: the CM-510/530 as it is wired (57600 bps, manage mode)."""
+
+from __future__ import annotations
+
+import signal
+import sys
+import time
+from pathlib import Path
+from typing import Any, Optional
+
+import typer
+
+from ..errors import UsageError
+from .common import InfoFormat, emit_json, err_console, handle_errors, stdout_console, warn
+
+controller_app = typer.Typer(
+    help="The CM-510/530 controller over its serial cable: info, upload, download, play, stop, terminal, emulate.",
+    no_args_is_help=True,
+    context_settings={"help_option_names": ["-h", "--help"]},
+)
+
+PortOpt = typer.Option(
+    ...,
+    "--port",
+    "-P",
+    help="The controller's serial port (/dev/ttyUSB0, COM3, a `controller emulate` pty); "
+    "?eol=cr|lf|crlf&timeout_ms=N&page_wait_ms=N&chunk=N&chunk_wait_ms=N for the link.",
+)
+
+
+def _open(port: str):
+    from ..controller.client import Controller
+
+    return Controller.open(port)
+
+
+@controller_app.command("info")
+@handle_errors
+def info_cmd(
+    port: str = PortOpt,
+    fmt: InfoFormat = typer.Option(InfoFormat.table, "--format", help="Output format."),
+) -> None:
+    """The controller's name and firmware, the bus speed, each servo's id and model."""
+    ctrl = _open(port)
+    try:
+        info = ctrl.start()
+    finally:
+        ctrl.close()
+    info["port"] = port
+    if fmt is InfoFormat.json:
+        emit_json(info)
+        return
+    con = stdout_console()
+    con.print(
+        f"{info['name']} firmware {info['firmware']} on {port}; bus {info['bus_bps'] or '?'} bps, "
+        f"{len(info['servos'])} servo(s)",
+        markup=False,
+    )
+    for s in info["servos"]:
+        con.print(f"  id {s['id']:3d}  model {s['model']:3d}  {s['name']}", markup=False)
+
+
+def _progress(total: int, what: str):
+    if not sys.stderr.isatty():
+        return None, None
+    from rich.progress import Progress
+
+    prog = Progress(console=err_console, transient=True)
+    prog.start()
+    task = prog.add_task(what, total=total)
+    return prog, lambda *_: prog.advance(task)
+
+
+@controller_app.command("upload")
+@handle_errors
+def upload_cmd(
+    port: str = PortOpt,
+    out: Path = typer.Option(..., "-o", "--out", help="FILE.bin (the CM-510 image) or FILE.mtn (RoboPlus text)."),
+    pages: Optional[str] = typer.Option(
+        None, "--pages", help="Only these pages: N, 1,3, 30-35, all (default: all; the rest are left empty)."
+    ),
+) -> None:
+    """Read the motion pages from the controller's flash into a file (.bin keeps page 0, the
+    offsets; .mtn is RoboPlus' text, without them)."""
+    from ..controller import flash
+    from ..fileio import write_atomic
+    from ..motion import image as img
+    from ..motion import mtn
+
+    want = None if pages is None else flash.parse_pages(pages, allow_zero=True)
+    if not mtn.is_image_path(out) and not str(out).lower().endswith(".mtn"):
+        raise UsageError("write FILE.bin (the CM-510 image) or FILE.mtn (text)", where=str(out))
+    from ..fileio import check_writable
+
+    check_writable(out)
+    ctrl = _open(port)
+    try:
+        ctrl.version()
+        prog, tick = _progress(len(want or flash.ALL_PAGES), "reading pages")
+        try:
+            data = flash.read_image(ctrl, want, tick)
+        finally:
+            if prog:
+                prog.stop()
+    finally:
+        ctrl.close()
+    m = mtn.loads(data, str(out))
+    if mtn.is_image_path(out):
+        write_atomic(out, data)
+    else:
+        write_atomic(out, mtn.dumps(m))
+    for k, why in m.bad_pages:
+        if want is None or k in want:
+            warn(f"page {k} is not a motion ({why})")
+    emit_json(
+        {
+            "port": port,
+            "output": str(out),
+            "pages_read": len(want or flash.ALL_PAGES),
+            "motion_pages": sum(1 for p in m.pages if p.steps),
+            "bad_pages": [{"page": k, "why": why} for k, why in m.bad_pages],
+            "bytes": len(data) if mtn.is_image_path(out) else len(mtn.dumps(m)),
+            "format": "cm510" if mtn.is_image_path(out) else "text",
+            "image_bytes": img.CM510_BYTES,
+        }
+    )
+
+
+@controller_app.command("download")
+@handle_errors
+def download_cmd(
+    path: Path = typer.Argument(..., help="A text .mtn, a CM-510 image (.bin) or a CM-5 binary .mtn."),
+    port: str = PortOpt,
+    pages: Optional[str] = typer.Option(
+        None, "--pages", help="Write only these pages: N, 1,3, 30-35, all (default: every page with steps)."
+    ),
+    offsets: bool = typer.Option(False, "--offsets", help="Also write page 0, the calibration offsets (an image's)."),
+    backup: Optional[Path] = typer.Option(
+        None, "--backup", help="Where to save what the controller holds first (default: ~/.local/state/bioloidctl/)."
+    ),
+) -> None:
+    """Write motion pages into the controller's flash. First the whole flash is saved to a
+    backup file (its path is printed); only the pages named are written; each is read back and
+    compared; on any mismatch or fault the backup's pages are written back, and it says so."""
+    from ..controller import flash
+    from ..fileio import check_writable
+
+    image, m, lost = flash.image_of_file(path)
+    for why in lost:
+        warn(f"not exact: {why}")
+    if pages is None:
+        want = [p.number for p in m.pages if p.steps]
+    else:
+        want = flash.parse_pages(pages)
+    if offsets:
+        if m.offsets is None:
+            raise UsageError(f"{path} carries no offsets page (only a CM-510 image does)", where="--offsets")
+        want = [0] + want
+    empty = [n for n in want if n and not m.page(n).steps]
+    if empty and pages is not None and pages.strip() != "all":
+        warn(f"page(s) {','.join(map(str, empty))} of {path} are empty: they are written empty")
+    bk = backup or flash.default_backup_path()
+    check_writable(bk)
+    ctrl = _open(port)
+    try:
+        ctrl.version()
+        err_console.print(f"saving what the controller holds to {bk} first", markup=False)
+        prog, tick = _progress(len(flash.ALL_PAGES) + 2 * len(want), "backup, write, verify")
+        try:
+            res = flash.download(ctrl, image, want, bk, tick)
+        finally:
+            if prog:
+                prog.stop()
+    finally:
+        ctrl.close()
+    err_console.print(
+        f"wrote {len(res['written'])} page(s), {len(res['unchanged'])} already as sent; backup: {res['backup']}",
+        markup=False,
+    )
+    emit_json({"port": port, "input": str(path), **res, "verified": True})
+
+
+@controller_app.command("play")
+@handle_errors
+def play_cmd(
+    page: int = typer.Argument(..., help="The page to play (1…255)."),
+    port: str = PortOpt,
+    wait: bool = typer.Option(False, "--wait", help="Wait until it ends (Ctrl-C asks it to stop: its exit page)."),
+    timeout_s: float = typer.Option(600.0, "--timeout", help="With --wait: give up after this many seconds."),
+) -> None:
+    """Play a page from the controller's flash (its own player, its own links)."""
+    if not 1 <= page <= 255:
+        raise UsageError(f"page {page} is outside 1…255", where="PAGE")
+    ctrl = _open(port)
+    try:
+        ctrl.version()
+        ctrl.play(page)
+        err_console.print(f"playing page {page}", markup=False)
+        if not wait:
+            emit_json({"port": port, "page": page, "playing": True})
+            return
+        t0 = time.monotonic()
+        last = None
+        try:
+            while True:
+                now = ctrl.playing()
+                if now is None:
+                    break
+                if now != last:
+                    err_console.print(f"page {now[0]} step {now[1] + 1}", markup=False)
+                    last = now
+                if time.monotonic() - t0 > timeout_s:
+                    ctrl.stop()
+                    raise UsageError(f"still playing after {timeout_s:g} s: asked it to stop", where="--timeout")
+                time.sleep(0.1)
+        except KeyboardInterrupt:
+            ctrl.stop()
+            err_console.print("asked the controller to stop (it finishes through the exit page)", markup=False)
+            raise typer.Exit(130) from None
+        emit_json({"port": port, "page": page, "playing": False, "seconds": round(time.monotonic() - t0, 2)})
+    finally:
+        ctrl.close()
+
+
+@controller_app.command("stop")
+@handle_errors
+def stop_cmd(
+    port: str = PortOpt,
+    now: bool = typer.Option(False, "--now", help="Break at once (no exit page: the robot may be left off balance)."),
+) -> None:
+    """Ask the playing page to stop (through its exit page), or --now to break off."""
+    ctrl = _open(port)
+    try:
+        ctrl.version()
+        (ctrl.brake if now else ctrl.stop)()
+    finally:
+        ctrl.close()
+    emit_json({"port": port, "stopped": True, "break": now})
+
+
+@controller_app.command("terminal")
+@handle_errors
+def terminal_cmd(
+    port: str = PortOpt,
+    send: Optional[Path] = typer.Option(None, "--send", help="Send this file raw, then show what comes back."),
+    checksum: bool = typer.Option(False, "--checksum", help="With --send: one byte-sum byte after the file."),
+    linger: float = typer.Option(1.0, "--linger", help="Seconds to keep reading after the input ends."),
+) -> None:
+    """A console like RoboPlus Terminal: 57600 8N1, Enter sends CR LF, what the controller says
+    goes to stdout. Interactive on a terminal (Ctrl-] quits); else stdin's lines are sent."""
+    import os
+    import select
+
+    from ..controller.client import PC_BAUD
+    from ..servo.transport import open_transport
+
+    dev = port.partition("?")[0]
+    t = open_transport(dev, PC_BAUD)
+    out = sys.stdout.buffer
+
+    def pump(seconds: float) -> None:
+        end = time.monotonic() + seconds
+        while time.monotonic() < end:
+            data = t.read(4096, 0.05)
+            if data:
+                out.write(data)
+                out.flush()
+
+    try:
+        if send is not None:
+            from ..motion import mtn
+
+            data = mtn.read_bytes(send)
+            t.write(data + (bytes([sum(data) & 0xFF]) if checksum else b""))
+            err_console.print(f"sent {len(data)} bytes" + (" and their byte sum" if checksum else ""), markup=False)
+            pump(linger)
+            return
+        if not sys.stdin.isatty():
+            for line in sys.stdin:
+                t.write(line.rstrip("\r\n").encode("latin-1", "replace") + b"\r\n")
+                pump(0.2)
+            pump(linger)
+            return
+        import termios
+        import tty
+
+        fd = sys.stdin.fileno()
+        old = termios.tcgetattr(fd)
+        err_console.print(f"connected to {dev} at 57600 8N1; Ctrl-] quits", markup=False)
+        try:
+            tty.setraw(fd)
+            while True:
+                r, _, _ = select.select([fd], [], [], 0.02)
+                data = t.read(4096, 0.0)
+                if data:
+                    out.write(data.replace(b"\n", b"\r\n"))
+                    out.flush()
+                if r:
+                    key = os.read(fd, 64)
+                    if b"\x1d" in key:
+                        break
+                    t.write(key.replace(b"\r", b"\r\n"))
+        finally:
+            termios.tcsetattr(fd, termios.TCSADRAIN, old)
+    finally:
+        t.close()
+
+
+@controller_app.command("emulate")
+@handle_errors
+def emulate_cmd(
+    image: Optional[Path] = typer.Option(
+        None, "--image", help="The flash: a CM-510 image, a text .mtn or a CM-5 file (default: empty pages)."
+    ),
+    ids: str = typer.Option("1-18", "--ids", "-i", help="Ids of the simulated servos on its bus."),
+    fault: Optional[str] = typer.Option(None, "--fault", help="off, garble=P, reset_after=BYTES, seed=N."),
+    name: str = typer.Option("CM-510", "--name", help="The name it gives (v, E)."),
+    firmware: str = typer.Option("emulated", "--firmware", help="The version it gives (v, E)."),
+    real_time: bool = typer.Option(False, "--real-time", help="Send replies at 57600 bps (default: at once)."),
+) -> None:
+    """Serve an emulated CM-510 on a pseudo-terminal until stopped: its motion flash, the
+    RoboPlus Motion commands, its player, toss mode, over a simulated AX-12 bus. The first line
+    of stdout is the terminal's path (use it as --port)."""
+    from ..controller.emulator import CM510, ControllerFaults, Settings, serve_pty
+    from ..model import builtin
+    from ..servo.simulator import SimBus
+    from ..servo.transport import parse_ids
+
+    id_list = parse_ids(ids)
+    faults = ControllerFaults.parse(fault)
+    flash_bytes = None
+    if image is not None:
+        from ..controller.flash import image_of_file
+
+        flash_bytes = image_of_file(image)[0]
+    r = builtin()
+    bus = SimBus.with_ids(id_list, {mo.id: mo.init for mo in r.motors})
+    ctrl = CM510(bus, flash_bytes, Settings(name=name, version=firmware), faults)
+    stop = {"flag": False}
+
+    def _stop(*_: Any) -> None:
+        stop["flag"] = True
+
+    signal.signal(signal.SIGTERM, _stop)
+    signal.signal(signal.SIGINT, _stop)
+
+    def ready(path: str) -> None:
+        sys.stdout.write(path + "\n")
+        sys.stdout.flush()
+        err_console.print(f"emulating a {name} (57600 bps) with AX-12 ids {ids} on {path}; Ctrl-C stops", markup=False)
+
+    serve_pty(ctrl, ready, lambda: stop["flag"], pace=1.0 if real_time else 0.0)

@@ -1,0 +1,240 @@
+"""Talking to a CM-510/530 in manage mode over its serial line (57600 8N1): the RoboPlus Motion
+protocol (``../shared/docs/cm510.md`` §3), every reply checked.
+
+Tested against :mod:`.emulator` only. What no public source settles is a setting of
+:class:`LinkSettings` (the line end sent, the wait after a page is written, the download's
+chunking): the defaults are RoboPlus Terminal's Enter (CR LF) and whole pages.
+"""
+
+from __future__ import annotations
+
+import re
+import time
+from dataclasses import dataclass
+from urllib.parse import parse_qs
+
+from ..errors import BioloidError, UsageError
+from ..motion import image as img
+
+PC_BAUD = 57600
+PAGE = img.PAGE_BYTES
+ME = b"{[ME]}\n"
+_GROUP = re.compile(rb"\{((?:\[[^\]\r\n]*\])*)\}")
+_CELL = re.compile(rb"\[([^\]]*)\]")
+
+
+class ControllerError(BioloidError):
+    """The controller does not answer, or not as a CM-510's motion editor does."""
+
+
+NO_REPLY = (
+    "no reply at 57600 bps: is the controller switched on, and in manage mode (press MODE until the "
+    "MANAGE lamp lights, then START)? is the serial cable in the controller's jack, and the port not "
+    "held by another program?"
+)
+
+
+@dataclass
+class LinkSettings:
+    """``eol``: what Enter sends (``crlf``, ``cr``, ``lf``); ``page_wait_s``: the pause after a
+    page's bytes (flash writing; unknown on a CM-510); ``chunk``/``chunk_wait_s``: a download's
+    pieces (unknown; default a page at a time); ``timeout_s``: a reply's deadline."""
+
+    eol: str = "crlf"
+    page_wait_s: float = 0.05
+    chunk: int = PAGE
+    chunk_wait_s: float = 0.0
+    timeout_s: float = 1.0
+
+    EOLS = {"crlf": b"\r\n", "cr": b"\r", "lf": b"\n"}
+
+    @classmethod
+    def from_query(cls, query: str, where: str) -> LinkSettings:
+        s = cls()
+        q = parse_qs(query)
+        for k, v in q.items():
+            val = v[-1]
+            try:
+                if k == "eol":
+                    if val not in cls.EOLS:
+                        raise ValueError
+                    s.eol = val
+                elif k in ("page_wait_ms", "chunk_wait_ms", "timeout_ms"):
+                    x = float(val) / 1000.0
+                    if not 0 <= x <= 60:
+                        raise ValueError
+                    setattr(s, k.replace("_ms", "_s"), x)
+                elif k == "chunk":
+                    s.chunk = int(val)
+                    if not 1 <= s.chunk <= PAGE:
+                        raise ValueError
+                elif k == "toss":
+                    pass  # the servo side's
+                else:
+                    raise UsageError(
+                        f"unknown setting {k!r}; use eol, page_wait_ms, chunk, chunk_wait_ms, timeout_ms", where=where
+                    )
+            except ValueError:
+                raise UsageError(f"{k}={val!r} is not a valid value", where=where) from None
+        return s
+
+
+def groups(reply: bytes) -> list[list[str]]:
+    """``{[a][b]}{[c]}`` → ``[["a", "b"], ["c"]]``."""
+    return [[c.decode("latin-1") for c in _CELL.findall(g)] for g in _GROUP.findall(reply)]
+
+
+class Controller:
+    """A CM-510 on ``transport`` (already open at 57600)."""
+
+    def __init__(self, transport, where: str, settings: LinkSettings | None = None) -> None:
+        self.t = transport
+        self.where = where
+        self.s = settings or LinkSettings()
+
+    @classmethod
+    def open(cls, port: str) -> Controller:
+        """``/dev/ttyUSB0``, ``COM3``, a pty of ``controller emulate``; ``?eol=cr&timeout_ms=2000``
+        for the link's settings."""
+        from ..servo.transport import open_transport
+
+        dev, _, query = port.partition("?")
+        if not dev:
+            raise UsageError("give the controller's port", where="--port")
+        if dev.startswith("sim://"):
+            raise UsageError(
+                "sim:// is a servo bus, not a controller: run `bioloidctl controller emulate` and use its port",
+                where="--port",
+            )
+        settings = LinkSettings.from_query(query, port)
+        return cls(open_transport(dev, PC_BAUD), dev, settings)
+
+    def close(self) -> None:
+        self.t.close()
+
+    # -- the line ----------------------------------------------------------------------------------
+    def send_line(self, text: str) -> None:
+        self.t.write(text.encode("latin-1") + LinkSettings.EOLS[self.s.eol])
+
+    def read_until(self, end: bytes, timeout: float | None = None, size: int | None = None) -> bytes:
+        """Bytes until ``end`` (after ``size`` raw bytes, when given), or what came by the deadline."""
+        deadline = time.monotonic() + (self.s.timeout_s if timeout is None else timeout)
+        buf = bytearray()
+        read = getattr(self.t, "read_some", self.t.read)
+        while time.monotonic() < deadline:
+            chunk = read(4096, min(0.05, max(0.0, deadline - time.monotonic())))
+            if chunk:
+                buf += chunk
+                body = buf if size is None else buf[size:]
+                if len(buf) >= (size or 0) and end in body:
+                    return bytes(buf)
+        return bytes(buf)
+
+    def ask(self, cmd: str, end: bytes = ME, timeout: float | None = None) -> bytes:
+        self.t.reset_input()
+        self.send_line(cmd)
+        reply = self.read_until(end, timeout)
+        if not reply:
+            raise ControllerError(NO_REPLY, where=self.where)
+        if end not in reply:
+            raise ControllerError(
+                f"{cmd!r}: the reply is cut short or not a CM-510's ({_show(reply)}); try again, "
+                "or reset the controller (MODE button)",
+                where=self.where,
+            )
+        return reply
+
+    # -- commands ----------------------------------------------------------------------------------
+    def version(self) -> tuple[str, str]:
+        reply = self.ask("v", end=b"]}\n")
+        g = groups(reply)
+        if not g or not g[0] or ":" not in g[0][0]:
+            raise ControllerError(
+                f"answers, but not as a CM-510's motion editor ({_show(reply)}): in toss mode or running a "
+                "program? reset it (MODE button or power) into manage mode",
+                where=self.where,
+            )
+        name, _, version = g[0][0].partition(":")
+        return name, version
+
+    def start(self) -> dict:
+        """The motion editor's start (``E``): name, firmware, the bus speed, the servos."""
+        name, version = self.version()
+        reply = self.ask("E")
+        info: dict = {"name": name, "firmware": version, "bus_bps": None, "servos": []}
+        for g in groups(reply):
+            for cell in g:
+                m = re.fullmatch(r"DXL:(\d+)\(BPS\)", cell)
+                if m:
+                    info["bus_bps"] = int(m.group(1))
+                m = re.fullmatch(r"(\d+):(\d+)\(([^)]*)\)", cell)
+                if m:
+                    info["servos"].append({"id": int(m.group(1)), "model": int(m.group(2)), "name": m.group(3)})
+                m = re.fullmatch(r"DXL:(\d+)\(PCS\)", cell)
+                if m:
+                    info["count"] = int(m.group(1))
+        if "count" in info and info["count"] != len(info["servos"]):
+            raise ControllerError(
+                f"E: {info['count']} servos counted but {len(info['servos'])} listed ({_show(reply)})",
+                where=self.where,
+            )
+        return info
+
+    def upload(self, pages: list[int], progress=None) -> dict[int, bytes]:
+        """The flash pages named, each read with ``upload ADDR 512`` and checked for length."""
+        out: dict[int, bytes] = {}
+        for n in pages:
+            self.t.reset_input()
+            self.send_line(f"upload {n * PAGE} {PAGE}")
+            reply = self.read_until(ME, timeout=self.s.timeout_s + PAGE * 10 / PC_BAUD, size=PAGE)
+            if not reply:
+                raise ControllerError(f"page {n}: {NO_REPLY}", where=self.where)
+            if len(reply) != PAGE + len(ME) or not reply.endswith(ME):
+                raise ControllerError(
+                    f"page {n}: the upload came back as {len(reply)} bytes, not {PAGE} + {{[ME]}} "
+                    "(a garbled line, or not a CM-510); nothing was changed",
+                    where=self.where,
+                )
+            out[n] = reply[:PAGE]
+            if progress:
+                progress(n)
+        return out
+
+    def write_page(self, n: int, data: bytes) -> None:
+        """One page written with ``ld ADDR 512`` (READY, then the bytes)."""
+        if len(data) != PAGE:
+            raise ValueError("a page is 512 bytes")
+        reply = self.ask(f"ld {n * PAGE} {PAGE}", end=b"{[READY]}\n")
+        if b"{[READY]}" not in reply:
+            raise ControllerError(f"page {n}: no READY for the download ({_show(reply)})", where=self.where)
+        for k in range(0, PAGE, self.s.chunk):
+            self.t.write(data[k : k + self.s.chunk])
+            if self.s.chunk_wait_s:
+                time.sleep(self.s.chunk_wait_s)
+        time.sleep(self.s.page_wait_s)
+
+    def play(self, page: int) -> None:
+        self.t.reset_input()
+        self.send_line(f"play {page}")
+
+    def playing(self) -> tuple[int, int] | None:
+        """(page, step) while a page plays, None when done (``info``)."""
+        reply = self.ask("info", end=b"]}\n")
+        g = groups(reply)
+        if g and g[0] == ["OK"]:
+            return None
+        if g and g[0] and re.fullmatch(r"\d+:\d+", g[0][0]):
+            a, b = g[0][0].split(":")
+            return int(a), int(b)
+        raise ControllerError(f"info: not a CM-510's reply ({_show(reply)})", where=self.where)
+
+    def stop(self) -> None:
+        self.send_line("stop")
+
+    def brake(self) -> None:
+        self.send_line("break")
+
+
+def _show(reply: bytes, n: int = 40) -> str:
+    text = reply[:n].decode("latin-1").encode("unicode_escape").decode("ascii")
+    return repr(text) + ("…" if len(reply) > n else "")
