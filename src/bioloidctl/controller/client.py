@@ -11,6 +11,7 @@ from __future__ import annotations
 import re
 import time
 from dataclasses import dataclass
+from typing import ClassVar
 from urllib.parse import parse_qs
 
 from ..errors import BioloidError, UsageError
@@ -46,7 +47,7 @@ class LinkSettings:
     chunk_wait_s: float = 0.0
     timeout_s: float = 1.0
 
-    EOLS = {"crlf": b"\r\n", "cr": b"\r", "lf": b"\n"}
+    EOLS: ClassVar[dict[str, bytes]] = {"crlf": b"\r\n", "cr": b"\r", "lf": b"\n"}
 
     @classmethod
     def from_query(cls, query: str, where: str) -> LinkSettings:
@@ -181,24 +182,37 @@ class Controller:
         return info
 
     def upload(self, pages: list[int], progress=None) -> dict[int, bytes]:
-        """The flash pages named, each read with ``upload ADDR 512`` and checked for length."""
+        """The flash pages named, each read with ``upload ADDR 512`` and checked: its length, and
+        a page whose checksum fails is read again — the same bytes twice are a leftover in the
+        flash (reported by the reader), different bytes a noisy line (an error)."""
         out: dict[int, bytes] = {}
         for n in pages:
-            self.t.reset_input()
-            self.send_line(f"upload {n * PAGE} {PAGE}")
-            reply = self.read_until(ME, timeout=self.s.timeout_s + PAGE * 10 / PC_BAUD, size=PAGE)
-            if not reply:
-                raise ControllerError(f"page {n}: {NO_REPLY}", where=self.where)
-            if len(reply) != PAGE + len(ME) or not reply.endswith(ME):
-                raise ControllerError(
-                    f"page {n}: the upload came back as {len(reply)} bytes, not {PAGE} + {{[ME]}} "
-                    "(a garbled line, or not a CM-510); nothing was changed",
-                    where=self.where,
-                )
-            out[n] = reply[:PAGE]
+            first = self._upload_one(n)
+            if not img.checksum_ok(first):
+                again = self._upload_one(n)
+                if again != first:
+                    raise ControllerError(
+                        f"page {n} reads differently twice (a noisy line or a loose cable); nothing was changed",
+                        where=self.where,
+                    )
+            out[n] = first
             if progress:
                 progress(n)
         return out
+
+    def _upload_one(self, n: int) -> bytes:
+        self.t.reset_input()
+        self.send_line(f"upload {n * PAGE} {PAGE}")
+        reply = self.read_until(ME, timeout=self.s.timeout_s + PAGE * 10 / PC_BAUD, size=PAGE)
+        if not reply:
+            raise ControllerError(f"page {n}: {NO_REPLY}", where=self.where)
+        if len(reply) != PAGE + len(ME) or not reply.endswith(ME):
+            raise ControllerError(
+                f"page {n}: the upload came back as {len(reply)} bytes, not {PAGE} + {{[ME]}} "
+                "(a garbled line, or not a CM-510); nothing was changed",
+                where=self.where,
+            )
+        return reply[:PAGE]
 
     def write_page(self, n: int, data: bytes) -> None:
         """One page written with ``ld ADDR 512`` (READY, then the bytes)."""

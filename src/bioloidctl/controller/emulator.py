@@ -66,7 +66,7 @@ class ControllerFaults:
 
         f = cls()
         for item in [x.strip() for x in (text or "").split(",") if x.strip()]:
-            k, sep, v = item.partition("=")
+            k, _, v = item.partition("=")
             if k not in cls.KEYS:
                 raise UsageError(f"unknown fault {k!r}; use off, garble=P, reset_after=N, seed=N", where="--fault")
             try:
@@ -304,7 +304,6 @@ class CM510:
             if count <= 0 or first + count > img.CM510_PAGES:
                 return b""
             self.mode, self.receive = "receive", ("ld", first * PAGE, count * PAGE, bytearray())
-            self.received_total = 0
             return b"{[READY]}\n"
         if head == "exit":
             if self.playing:
@@ -375,7 +374,7 @@ class CM510:
                 for s in self.bus.by_id(i):
                     if s.regs[24]:
                         s.update()
-                        s._set(30, int(round(row[i])))
+                        s._set(30, int(np.rint(row[i])))
             pl.last_tick = k
         if k >= n:  # the sequence ends: loop back, take the exit page, or stop
             last = pl.pages[-1]

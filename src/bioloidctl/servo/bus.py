@@ -49,6 +49,11 @@ class Bus:
     def __post_init__(self) -> None:
         import math
 
+        # a link slower than the bus (57600 bps through a controller) needs a longer wait
+        floor = getattr(self.transport, "MIN_TIMEOUT_S", 0.0)
+        if isinstance(self.timeout, (int, float)) and math.isfinite(self.timeout) and self.timeout < floor:
+            self.timeout = floor
+
         if not (isinstance(self.timeout, (int, float)) and math.isfinite(self.timeout) and 0 < self.timeout <= 10):
             raise UsageError(f"{self.timeout!r} s is not a reply timeout in (0, 10] s", where="--timeout-ms")
         if not (isinstance(self.retries, int) and 0 <= self.retries <= 100):

@@ -3,6 +3,7 @@
 * :class:`SerialTransport`: any port or URL pyserial accepts (``/dev/ttyUSB0``, ``COM3``,
   ``loop://``, ``rfc2217://…``), 8N1, default 1 Mbps.
 * :class:`SimTransport`: the in-process simulator (``sim://``, ``sim://?ids=1-18``).
+* :class:`TossTransport`: the bus through a CM-510/530 in toss mode (``cm510:/dev/ttyUSB0``).
 """
 
 from __future__ import annotations
@@ -180,6 +181,64 @@ class SerialTransport:
             pass
 
 
+class TossTransport:
+    """The servo bus through a CM-510/530 in toss mode (``cm510:DEVICE``): the PC side stays at
+    57600 bps, the controller relays raw Protocol 1.0 bytes to its 1 Mbps bus and the replies
+    back. Entering toss mode is a line typed at the manage console (``toss`` by default, as
+    owners report for the CM-510; ``?toss=t`` for the CM-5's ``t``; ``?eol=cr|lf|crlf``); what it
+    answers is not public, so it is read and dropped, not checked. Nothing leaves toss mode but a
+    reset (the MODE button or power). Writes are paced to the line (10 bits a byte at 57600 bps):
+    an 18-servo SYNC_WRITE of goal and speed (~98 bytes) takes ~17 ms."""
+
+    BAUD = 57600
+    #: the bus's reply timeout must cover a request and its reply at 57600 plus the relay
+    MIN_TIMEOUT_S = 0.04
+    SETTLE_S = 0.15
+
+    def __init__(self, spec: str) -> None:
+        from ..errors import UsageError
+
+        dev, _, query = spec[len("cm510:") :].partition("?")
+        if not dev:
+            raise UsageError("cm510:DEVICE names the controller's serial port, e.g. cm510:/dev/ttyUSB0", where=spec)
+        q = parse_qs(query)
+        eols = {"crlf": b"\r\n", "cr": b"\r", "lf": b"\n"}
+        toss = q.get("toss", ["toss"])[-1]
+        eol = q.get("eol", ["crlf"])[-1]
+        unknown = set(q) - {"toss", "eol"}
+        if unknown or eol not in eols or toss not in ("toss", "t", "ltoss"):
+            raise UsageError("cm510:DEVICE?toss=toss|t|ltoss&eol=crlf|cr|lf", where=spec)
+        self.name = spec
+        self.serial = SerialTransport(dev, self.BAUD)
+        self._free_at = 0.0
+        self.serial.reset_input()
+        self.serial.write(toss.encode("ascii") + eols[eol])
+        time.sleep(self.SETTLE_S)
+        self.entered = self.serial.read(256, 0.05)  # its answer ("tossmode" on a CM-5), kept, unchecked
+        self.serial.reset_input()
+
+    def write(self, data: bytes) -> None:
+        now = time.monotonic()
+        if self._free_at > now:
+            time.sleep(self._free_at - now)
+        self.serial.write(data)
+        self._free_at = max(now, self._free_at) + len(data) * 10.0 / self.BAUD
+
+    def read(self, n: int, timeout: float) -> bytes:
+        return self.serial.read(n, timeout)
+
+    def reset_input(self) -> None:
+        self.serial.reset_input()
+
+    def close(self) -> None:
+        self.serial.close()
+
+
+def min_timeout_s(port: str) -> float:
+    """The smallest reply timeout that fits the link of ``port`` (57600 bps through a controller)."""
+    return TossTransport.MIN_TIMEOUT_S if port.startswith("cm510:") else 0.0
+
+
 def latency_timer_ms(port: str) -> int | None:
     """The FTDI/USB-serial latency timer of a Linux ``/dev/ttyUSBn`` port (None if not known)."""
     if not sys.platform.startswith("linux"):
@@ -244,7 +303,10 @@ def sim_bus(port: str) -> SimBus:
 
 def open_transport(port: str, baud: int = DEFAULT_BAUD) -> Transport:
     """``sim://[?ids=1-18&fault=drop=0.01&baud=57600&dup=3]`` → the in-process simulator (see
-    :func:`sim_bus`); anything else → pyserial."""
+    :func:`sim_bus`); ``cm510:DEVICE`` → the bus through a controller in toss mode; anything
+    else → pyserial."""
     if port.startswith("sim://"):
         return SimTransport(sim_bus(port), port, baud)
+    if port.startswith("cm510:"):
+        return TossTransport(port)
     return SerialTransport(port, baud)

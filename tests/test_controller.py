@@ -1,0 +1,346 @@
+"""The CM-510/530 link: motion images, ROBOTIS' play timing, the controller commands and toss
+mode — all against the emulated controller (``bioloidctl controller emulate``) on a pty."""
+
+from __future__ import annotations
+
+import json
+import struct
+import subprocess
+import sys
+import time
+
+import numpy as np
+import pytest
+
+from bioloidctl.motion import image as img
+from bioloidctl.motion import mtn, timing
+from conftest import data_file
+
+OFFICIAL = "motions/bio_prm_humanoidtypea_en.mtn"
+
+
+# --- motion images --------------------------------------------------------------------------------
+
+
+def test_the_official_file_as_a_cm510_image():
+    m = mtn.read(data_file(OFFICIAL))
+    data, lost = img.dumps(m)
+    assert len(data) == img.CM510_BYTES == 131072
+    for k in range(256):
+        assert img.checksum_ok(img.page_bytes(data, k)), k  # every page sums to 0xFF
+    p14 = img.page_bytes(data, 14)  # "R blocking": play_param 14 15 1 1.2 4, one step 0.400 0.600
+    assert p14[:14] == b"R blocking\0\0\0\0" and p14[14] == 0 and p14[15] == 1 and p14[16] == 0x0A
+    assert p14[20] == 1 and p14[22] == 26 and p14[24] == 4 and (p14[25], p14[26]) == (14, 15)
+    assert p14[32:58] == bytes([0x55] * 26) and p14[58:63] == bytes(5) and p14[63] == 0x55
+    pos = struct.unpack_from("<31H", p14, 64)
+    assert pos[0] == 0x4000 | 512 and pos[1] == 284 and pos[19] == 0x4000 | 512 and pos[26:] == (0,) * 5
+    assert (p14[64 + 62], p14[64 + 63]) == (50, 75)  # pause, time in 8 ms bytes
+    unused = struct.unpack_from("<31H", p14, 128)
+    assert unused == (0x4200,) * 26 + (0,) * 5 and p14[128 + 62 : 128 + 64] == b"\0\0"
+    empty = img.page_bytes(data, 255)
+    assert not m.page(255).steps and empty == img.empty_page()
+    assert empty[:14] == bytes(14) and empty[15] == 1 and empty[16] == 0x0A and empty[20] == 0
+    assert (empty[22], empty[24]) == (32, 32)
+    # the speed byte is int(32 / rate): said when it does not round-trip
+    assert any("speed rate 2.7 is stored as speed 11 (reads back as 2.909)" in w for w in lost)
+    back = mtn.loads(data, "x.bin")
+    assert back.kind == "cm510" and not back.bad_pages and back.enable == m.enable
+    for p, q in zip(m.pages, back.pages):
+        assert [s.positions for s in p.steps] == [s.positions for s in q.steps]
+        assert (p.name, p.next, p.exit, p.repeat, p.inertial_force, p.compliance) == (
+            q.name,
+            q.next,
+            q.exit,
+            q.repeat,
+            q.inertial_force,
+            q.compliance,
+        )
+        assert timing.page_ticks(p) == timing.page_ticks(q)  # the same play time
+    assert img.dumps(back)[0] == data  # image → motion → image: the same bytes
+
+
+def test_names_keep_trailing_spaces():
+    m = mtn.read(data_file(OFFICIAL))
+    spaced = [p for p in m.pages if p.name != p.name.rstrip()]
+    assert spaced, "the official file has names ending in spaces"
+    data, _ = img.dumps(m)
+    for p in spaced:
+        raw = img.page_bytes(data, p.number)[:14]
+        assert raw.rstrip(b"\0") == p.name.encode("latin-1")
+
+
+def _cm5_file() -> tuple[bytes, list[tuple[int, tuple[int, ...]]]]:
+    """A 64 KiB CM-5 Motion Editor file: speed-base pages, a leftover page with a bad checksum."""
+    pages = []
+    expect = []
+    for k in range(img.CM5_PAGES):
+        if k in (1, 2, 7):
+            pos = tuple(300 + 7 * k + i for i in range(26))
+            p = mtn.Page(k, f"p{k}", (4,) * 26, 0, 0, 1, 1.0, 32, (mtn.Step(pos, 0.0, 0.8),), schedule=0)
+            raw = bytearray(img.encode_page(p, (0,) + (1,) * 18 + (0,) * 7)[0])
+            expect.append((k, pos))
+        else:
+            raw = bytearray(img.empty_page())
+        if k == 5:  # a leftover: bytes changed after its checksum was written
+            raw[100] ^= 0x5A
+        pages.append(bytes(raw))
+    return b"".join(pages), expect
+
+
+def test_old_cm5_files_read_by_content(tmp_path, cli):
+    data, expect = _cm5_file()
+    f = tmp_path / "old_robot.mtn"  # the same extension as the text files: told apart by content
+    f.write_bytes(data)
+    m = mtn.load(f)
+    assert m.kind == "cm5" and len(m.pages) == 255
+    for k, pos in expect:
+        p = m.page(k)
+        ids = [i for i in range(1, 19)]
+        assert [p.steps[0].positions[i] for i in ids] == [pos[i] for i in ids]  # positions exact
+        assert p.schedule == 0
+    assert [k for k, _ in m.bad_pages] == [5] and not m.page(5).steps
+    r = cli("motion", "info", str(f), "--format", "json")
+    assert r.code == 0, r.err
+    info = json.loads(r.out)
+    assert info["format"] == "cm5" and info["bad_pages"][0]["page"] == 5
+    r = cli("motion", "validate", str(f), "--format", "json")
+    assert any(v["kind"] == "bad_page" and v["page"] == 5 for v in json.loads(r.out)["violations"])
+    out = tmp_path / "new.bin"
+    r = cli("motion", "convert", str(f), "-o", str(out))
+    assert r.code == 0, r.err
+    assert out.stat().st_size == 131072 and json.loads(r.out)["input_format"] == "cm5"
+
+
+def test_motion_convert_round_trips(tmp_path, cli):
+    src = data_file(OFFICIAL)
+    a = tmp_path / "a.bin"
+    r = cli("motion", "convert", str(src), "-o", str(a))
+    assert r.code == 0, r.err
+    rec = json.loads(r.out)
+    assert rec["bytes"] == 131072 and rec["pages"] == 225 and "not exact" in r.err
+    t = tmp_path / "b.mtn"
+    r = cli("motion", "convert", str(a), "-o", str(t))
+    assert r.code == 0, r.err
+    assert mtn.read(t).pages[13].name == "R blocking"
+    c = tmp_path / "c.bin"
+    assert cli("motion", "convert", str(t), "-o", str(c)).code == 0
+    assert c.read_bytes() == a.read_bytes()
+    for sub in (["info"], ["validate"], ["fk", "--page", "14"]):  # every motion command reads images
+        r = cli("motion", *sub, str(a), "--format", "json")
+        assert r.code in (0, 1), r.err
+        assert r.out.strip()
+    bad = tmp_path / "short.bin"
+    bad.write_bytes(a.read_bytes()[:1000])
+    r = cli("motion", "info", str(bad))
+    assert r.code == 1 and len(r.err.strip().splitlines()) == 1
+
+
+# --- timing --------------------------------------------------------------------------------------
+
+
+def test_play_timing_is_robotis_arithmetic(cli):
+    m = mtn.read(data_file(OFFICIAL))
+    p14 = m.page(14)
+    # speed = int(32/1.2) = 26; move = 75·26 >> 5 = 60 ticks; pause = (50 << 5) // 26 = 61 ticks
+    assert timing.speed_of(p14) == 26 and timing.page_ticks(p14) == 121
+    assert p14.duration_s() == pytest.approx(121 / 128) and round(p14.duration_s(), 3) == 0.945
+    r = cli("motion", "info", str(data_file(OFFICIAL)), "--format", "json")
+    rec = {p["number"]: p for p in json.loads(r.out)["pages"]}
+    assert rec[14]["duration_s"] == pytest.approx(0.945, abs=5e-4)
+    for p in m.pages:  # every page: Σ (time·speed >> 5, ramp rule) + (pause << 5) // speed ticks
+        speed = int(32 / p.speed_rate + 1e-9)
+        want = 0
+        for s in p.steps:
+            move = (round(s.time_s / 0.008) * speed) >> 5
+            if move <= 2 * p.inertial_force and (move == 0 or (move - 1) >> 1 == 0):
+                move = 0
+            want += move + (round(s.pause_s / 0.008) << 5) // speed
+        assert timing.page_ticks(p) == want, p.number
+
+
+def test_the_player_blends_and_ramps():
+    # three steps in one direction, no pause: the joint does not stop at the middle key frames
+    pos = [np.full(26, 512), np.full(26, 612), np.full(26, 712)]
+    steps = tuple(mtn.Step(tuple(int(v) for v in q), 0.0, 0.4) for q in pos)
+    page = mtn.Page(1, "b", steps=steps, inertial_force=10)
+    played = timing.play([page], start=np.full(26, 412))
+    x = played.pos[:, 1]
+    v = np.diff(x)
+    mid = played.steps[1].tick0
+    assert v[mid] >= 2 and v[0] == 0  # leaves the key frame at speed; the first step starts from rest
+    assert abs(x[-1] - 712) <= 1 and v[0] < v[5]  # ramps up
+    # with a pause on the middle step the joint stops there
+    steps2 = (steps[0], mtn.Step(steps[1].positions, 0.2, 0.4), steps[2])
+    pl2 = timing.play([mtn.Page(1, "p", steps=steps2, inertial_force=10)], start=np.full(26, 412))
+    k = pl2.steps[1].tick0 + pl2.steps[1].move
+    assert abs(pl2.pos[k, 1] - 612) <= 1 and np.all(np.diff(pl2.pos[k : k + 20, 1]) == 0)
+    # an id not driven keeps its start value
+    drv = [1] * 26
+    drv[5] = 0
+    pl3 = timing.play([page], start=np.full(26, 400), driven=drv)
+    assert np.all(pl3.pos[:, 5] == 400) and pl3.pos[-1, 1] != 400
+
+
+# --- the emulated controller -------------------------------------------------------------------------
+
+
+def _emulator(*args: str):
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "bioloidctl", "controller", "emulate", *args],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
+    path = proc.stdout.readline().strip()
+    assert path.startswith("/dev/"), proc.stderr.read()
+    return proc, path
+
+
+def _stop(proc) -> None:
+    proc.terminate()
+    try:
+        proc.wait(5)
+    except subprocess.TimeoutExpired:
+        proc.kill()
+
+
+@pytest.fixture
+def controller():
+    proc, path = _emulator("--image", str(data_file(OFFICIAL)))
+    yield path
+    _stop(proc)
+
+
+def test_info_upload_download_upload(controller, tmp_path, cli, monkeypatch):
+    monkeypatch.setenv("XDG_STATE_HOME", str(tmp_path / "state"))
+    r = cli("controller", "info", "--port", controller, "--format", "json")
+    assert r.code == 0, r.err
+    info = json.loads(r.out)
+    assert info["name"] == "CM-510" and info["bus_bps"] == 1_000_000
+    assert [s["id"] for s in info["servos"]] == list(range(1, 19)) and info["servos"][0]["model"] == 12
+    up1 = tmp_path / "up1.bin"
+    r = cli("controller", "upload", "--port", controller, "-o", str(up1))
+    assert r.code == 0, r.err
+    want, _ = img.dumps(mtn.read(data_file(OFFICIAL)))
+    assert up1.read_bytes() == want  # what the emulator was given, byte for byte
+    # a walk of our own into pages 40-41 (a copy of Bravo's pages, renamed)
+    m = mtn.read(data_file(OFFICIAL))
+    from dataclasses import replace
+
+    pages = list(m.pages)
+    pages[39] = replace(m.page(2), number=40, name="mine", next=41)
+    pages[40] = replace(m.page(3), number=41, name="", next=0)
+    mine = tmp_path / "mine.mtn"
+    mtn.write(replace(m, pages=tuple(pages)), mine)
+    r = cli("controller", "download", str(mine), "--port", controller, "--pages", "40-41")
+    assert r.code == 0, r.err
+    rec = json.loads(r.out)
+    assert rec["written"] == [40, 41] and rec["verified"] and "saving what the controller holds" in r.err
+    from pathlib import Path
+
+    assert Path(rec["backup"]).read_bytes() == want  # the backup is what it held before
+    up2 = tmp_path / "up2.bin"
+    assert cli("controller", "upload", "--port", controller, "-o", str(up2)).code == 0
+    a, b = up1.read_bytes(), up2.read_bytes()
+    changed = [k for k in range(256) if img.page_bytes(a, k) != img.page_bytes(b, k)]
+    assert changed == [40, 41]  # only the pages named
+    assert mtn.loads(b, "x.bin").page(40).name == "mine"
+    # upload as text, and only some pages
+    t = tmp_path / "some.mtn"
+    r = cli("controller", "upload", "--port", controller, "-o", str(t), "--pages", "40")
+    assert r.code == 0, r.err and mtn.read(t).page(40).name == "mine"
+
+
+def test_toss_mode_scan_and_pose(controller, cli):
+    r = cli("servo", "--port", f"cm510:{controller}", "scan", "--ids", "0-30")
+    assert r.code == 0, r.err
+    assert "18 servo(s)" in r.out and "toss mode" in r.err and "reset" in r.err
+    r = cli("servo", "--port", f"cm510:{controller}", "read", "present_position", "--ids", "1,2", "--format", "json")
+    assert r.code == 0, r.err
+    assert "205" in r.out  # id 1 at the init pose, read through the relay
+
+
+def test_play_moves_the_simulated_servos(controller, cli):
+    r = cli("controller", "play", "1", "--port", controller, "--wait")
+    assert r.code == 0, r.err
+    rec = json.loads(r.out)
+    m = mtn.read(data_file(OFFICIAL))
+    assert rec["playing"] is False and rec["seconds"] == pytest.approx(m.page(1).duration_s(), abs=0.6)
+    assert "page 1 step 6" in r.err
+    m1 = m.page(1).steps[-1].positions[1]
+    r = cli("servo", "--port", f"cm510:{controller}", "read", "goal_position", "--ids", "1", "--format", "json")
+    assert r.code == 0, r.err
+    assert abs(json.loads(r.out)["servos"][0]["goal_position"] - m1) <= 1, r.out  # the player moved id 1 to Bow's end
+
+
+def test_a_controller_that_is_off_or_garbled_is_one_line(tmp_path, cli, monkeypatch):
+    monkeypatch.setenv("XDG_STATE_HOME", str(tmp_path / "state"))
+    proc, path = _emulator("--fault", "off")
+    try:
+        r = cli("controller", "info", "--port", path)
+        assert r.code == 1 and len(r.err.strip().splitlines()) == 1
+        assert "no reply" in r.err and "MODE" in r.err
+    finally:
+        _stop(proc)
+    proc, path = _emulator("--image", str(data_file(OFFICIAL)), "--fault", "garble=1")
+    try:  # every reply has a byte changed: caught (a page read twice differs), nothing written
+        r = cli("controller", "upload", "--port", path, "-o", str(tmp_path / "x.bin"), "--pages", "1-3")
+        assert r.code == 1 and len(r.err.strip().splitlines()) == 1, r.err
+        assert not (tmp_path / "x.bin").exists()
+        r = cli("controller", "download", str(data_file(OFFICIAL)), "--port", path, "--pages", "1")
+        assert r.code == 1 and "nothing was changed" in r.err, r.err
+    finally:
+        _stop(proc)
+
+
+def test_a_reset_mid_download_is_restored_from_the_backup(tmp_path, cli, monkeypatch):
+    monkeypatch.setenv("XDG_STATE_HOME", str(tmp_path / "state"))
+    src = data_file(OFFICIAL)
+    # the backup reads 256 pages; the reset hits while the second page written arrives
+    proc, path = _emulator("--image", str(src), "--fault", "reset_after=700")
+    try:
+        other = tmp_path / "other.bin"
+        data, _ = img.dumps(mtn.read(src))
+        buf = bytearray(data)
+        for k in (1, 2):  # two pages that differ from what the controller holds
+            page = mtn.read(src).page(k + 10)
+            from dataclasses import replace
+
+            buf[k * 512 : (k + 1) * 512] = img.encode_page(replace(page, number=k), mtn.read(src).enable)[0]
+        other.write_bytes(bytes(buf))
+        r = cli("controller", "download", str(other), "--port", path, "--pages", "1-2")
+        assert r.code == 1, r.out
+        assert len(r.err.strip().splitlines()) == 2 and "restored from" in r.err  # the backup note + the error
+        up = tmp_path / "after.bin"
+        assert cli("controller", "upload", "--port", path, "-o", str(up)).code == 0
+        assert up.read_bytes() == data  # the flash as it was
+    finally:
+        _stop(proc)
+
+
+def test_terminal_sends_lines_and_files(controller, tmp_path, cli):
+    r = cli("controller", "terminal", "--port", controller, "--linger", "0.3", input="v\n")
+    assert r.code == 0, r.err
+    assert "{[CM-510:emulated]}" in r.out
+    f = tmp_path / "cmd.txt"
+    f.write_bytes(b"v\r\n")
+    r = cli("controller", "terminal", "--port", controller, "--send", str(f), "--linger", "0.3")
+    assert r.code == 0 and "{[CM-510:" in r.out
+
+
+def test_emulator_in_process_toss_relay():
+    from bioloidctl.controller.emulator import CM510
+    from bioloidctl.servo import protocol as P
+    from bioloidctl.servo.simulator import SimBus
+
+    c = CM510(SimBus.with_ids(range(1, 4)))
+    assert c.feed(b"v\r\n").startswith(b"{[CM-510:")
+    c.feed(b"toss\r\n")
+    assert c.mode == "toss"
+    reply = c.feed(P.instruction(2, P.PING))
+    assert reply and reply[4] == 0  # a status packet from id 2, through the relay
+    assert c.feed(b"v\r\n") != b"{[CM-510:emulated]}\n"  # no way out but a reset
+    c.reset()
+    assert c.feed(b"v\r\n").startswith(b"{[CM-510:")
+    t0 = time.monotonic()
+    assert time.monotonic() - t0 < 1
