@@ -74,7 +74,9 @@ def test_the_simulation_table_is_what_sim_finds():
 
 
 # -- README.md and docs/commands.md: every example, in order, in a scratch folder ----------------
-SCRATCH_DOCS = ["README.md", "docs/commands.md"]
+SCRATCH_DOCS = ["README.md", "docs/commands.md", "docs/controller.md"]
+#: emulators started in the background, and the port their examples name (their pty replaces it)
+EMULATORS = {"bioloidctl servo emulate": "/dev/pts/3", "bioloidctl controller emulate": "/dev/ttyUSB0"}
 BROKEN_RBT = """<?xml version="1.0" encoding="utf-8"?>
 <RobotInfo>
   <General>
@@ -118,12 +120,14 @@ def _fixtures(d) -> None:
 def test_every_example_of_the_readme_and_commands_runs(tmp_path):
     """Each example runs as written, in order (later ones use what earlier ones wrote), from a
     folder holding the files the examples name; exit 0 unless the example says ``# exit N``.
-    ``servo emulate`` is started in the background (its pty replaces /dev/pts/3 in the examples
-    after it) and ``view`` is stopped after 2 s (both serve until Ctrl-C)."""
+    ``servo emulate`` and ``controller emulate`` are started in the background (their ptys
+    replace /dev/pts/3 and /dev/ttyUSB0 in the examples after them) and ``view`` is stopped after
+    2 s (they serve until Ctrl-C)."""
     _fixtures(tmp_path)
     env = dict(os.environ, COLUMNS="200", PATH=f"{os.path.dirname(sys.executable)}:{os.environ.get('PATH', '')}")
+    env["XDG_STATE_HOME"] = str(tmp_path / "state")  # the controller's backups
     background: list[subprocess.Popen] = []
-    pty = None
+    ptys: dict[str, str] = {}
     ran = 0
     try:
         for rel in SCRATCH_DOCS:
@@ -132,17 +136,19 @@ def test_every_example_of_the_readme_and_commands_runs(tmp_path):
                 cmd = cmd.strip()
                 if cmd.endswith("&"):
                     cmd = cmd[:-1].strip()
-                if cmd.startswith("bioloidctl servo emulate"):
+                emulator = next((k for k in EMULATORS if cmd.startswith(k)), None)
+                if emulator:
                     proc = subprocess.Popen(
                         ["bash", "-c", f"exec {cmd}"], cwd=tmp_path, env=env, stdout=subprocess.PIPE, text=True
                     )
                     background.append(proc)
                     pty = proc.stdout.readline().strip()
                     assert pty.startswith("/dev/"), (ex, pty)
+                    ptys[EMULATORS[emulator]] = pty
                     ran += 1
                     continue
-                if pty:
-                    cmd = cmd.replace("/dev/pts/3", pty)
+                for name, pty in ptys.items():
+                    cmd = cmd.replace(name, pty)
                 if cmd.startswith("bioloidctl view") and "--seconds" not in cmd:
                     cmd += " --seconds 2 --http-port 0"
                 m = re.search(r"exit (\d+)", comment)

@@ -43,6 +43,9 @@ def walk_command(
     settle: float = typer.Option(1.0, "--settle", help="Hold after the last step (s)."),
     tolerance: float = typer.Option(0.5, "--tolerance", help="-o .mtn: key-frame tolerance (degrees)."),
     compliance: int = typer.Option(3, "--compliance", help="-o .mtn / --port: the legs' compliance level 1…7."),
+    first_page: int = typer.Option(
+        1, "--first-page", help="-o .mtn/.bin: the walk's pages start at this page (links follow)."
+    ),
     out: list[Path] = typer.Option(
         [], "-o", "--out", help="walk.mtn (RoboPlus pages), walk.glb (animation), a .jsonl/.csv, or a folder (report)."
     ),
@@ -85,6 +88,8 @@ def walk_command(
         raise UsageError(f"{tolerance} must be in [0.05, 10] degrees", where="--tolerance")
     if not 1 <= compliance <= 7:
         raise UsageError(f"{compliance} must be a compliance level 1…7", where="--compliance")
+    if not 1 <= first_page <= 255:
+        raise UsageError(f"{first_page} is not a page 1…255", where="--first-page")
     if distance is not None:
         steps, step_length = steps_for_distance(distance, abs(step_length) if step_length else 30.0)
     params = W.WalkParams(
@@ -111,9 +116,10 @@ def walk_command(
     from ..fileio import check_writable
 
     for o in out:  # every output named and writable before the walk is computed
-        if o.suffix.lower() not in (".mtn", ".glb", ".gltf", ".jsonl", ".csv", ".json", ""):
+        if o.suffix.lower() not in (".mtn", ".bin", ".glb", ".gltf", ".jsonl", ".csv", ".json", ""):
             raise UsageError(
-                f"unknown output type {o.suffix.lower()!r}; use .mtn, .glb, .gltf, .jsonl, .csv, .json or a folder",
+                f"unknown output type {o.suffix.lower()!r}; "
+                "use .mtn, .bin, .glb, .gltf, .jsonl, .csv, .json or a folder",
                 where="-o",
             )
         check_writable(o, folder=o.suffix == "")
@@ -123,8 +129,8 @@ def walk_command(
     summary = dict(w.summary)
     for o in out:
         ext = o.suffix.lower()
-        if ext == ".mtn":
-            summary["mtn"] = rep.write_mtn(w, o, tolerance, compliance)
+        if ext in (".mtn", ".bin"):
+            summary["mtn"] = rep.write_mtn(w, o, tolerance, compliance, first_page)
             files.append(str(o))
         elif ext in (".glb", ".gltf"):
             rep.write_glb(w, o)

@@ -21,8 +21,8 @@ LEG_COMPLIANCE = 3
 ARM_COMPLIANCE = 5
 
 
-def pages_of(w: Walk, tol_deg: float = 0.5, leg_compliance: int = LEG_COMPLIANCE):
-    """The walk as RoboPlus pages (numbered from 1, linked) and the replay's error."""
+def pages_of(w: Walk, tol_deg: float = 0.5, leg_compliance: int = LEG_COMPLIANCE, first_page: int = 1):
+    """The walk as RoboPlus pages (numbered from ``first_page``, linked) and the replay's error."""
     from ..motion import keyframes
 
     p = w.params
@@ -34,13 +34,23 @@ def pages_of(w: Walk, tol_deg: float = 0.5, leg_compliance: int = LEG_COMPLIANCE
     from dataclasses import replace
 
     pages = [replace(pg, compliance=tuple(comp)) for pg in pages]
+    if first_page != 1:
+        pages = keyframes.renumbered(pages, first_page)
+    info = {**info, "first_page": pages[0].number, "last_page": pages[-1].number}
     return pages, info
 
 
-def write_mtn(w: Walk, path: str | os.PathLike[str], tol_deg: float = 0.5, leg_compliance: int = LEG_COMPLIANCE):
+def write_mtn(
+    w: Walk,
+    path: str | os.PathLike[str],
+    tol_deg: float = 0.5,
+    leg_compliance: int = LEG_COMPLIANCE,
+    first_page: int = 1,
+):
+    """The walk's pages as a text ``.mtn`` (or a CM-510 image when ``path`` ends in ``.bin``)."""
     from ..motion import keyframes, mtn
 
-    pages, info = pages_of(w, tol_deg, leg_compliance)
+    pages, info = pages_of(w, tol_deg, leg_compliance, first_page)
     mtn.write(keyframes.motion_of(pages, w.robot.motor_ids), path)
     return info
 

@@ -121,11 +121,26 @@ def to_pages(
     return pages, {"max_error_deg": err, "keyframes": len(keys), "pages": len(pages), "tolerance_deg": tol_deg}
 
 
+def renumbered(pages: list[Page], first: int) -> list[Page]:
+    """``pages`` (numbered from 1, linked by ``next``) moved to start at page ``first``, their
+    links moved with them."""
+    if not 1 <= first or first + len(pages) - 1 > MAX_PAGES:
+        raise MotionError(f"{len(pages)} page(s) from page {first} do not fit in pages 1…{MAX_PAGES}")
+    shift = first - pages[0].number if pages else 0
+    from dataclasses import replace
+
+    return [
+        replace(p, number=p.number + shift, next=p.next + shift if p.next else 0, exit=p.exit + shift if p.exit else 0)
+        for p in pages
+    ]
+
+
 def motion_of(pages: list[Page], enable_ids: list[int]) -> Motion:
-    """A RoboPlus v1.00 file of 255 pages holding ``pages`` first (the rest empty)."""
+    """A RoboPlus v1.00 file of 255 pages holding ``pages`` at their numbers (the rest empty)."""
     enable = tuple(1 if i in set(enable_ids) else 0 for i in range(N_IDS))
-    allp = list(pages) + [Page(number=k) for k in range(len(pages) + 1, MAX_PAGES + 1)]
+    by = {p.number: p for p in pages}
+    allp = [by.get(k, Page(number=k)) for k in range(1, MAX_PAGES + 1)]
     return Motion(version="1.00", enable=enable, pages=tuple(allp))
 
 
-__all__ = ["BYTE_S", "TICK_S", "keyframe_indices", "motion_of", "to_pages"]
+__all__ = ["BYTE_S", "TICK_S", "keyframe_indices", "motion_of", "renumbered", "to_pages"]
