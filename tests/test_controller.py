@@ -344,3 +344,37 @@ def test_emulator_in_process_toss_relay():
     assert c.feed(b"v\r\n").startswith(b"{[CM-510:")
     t0 = time.monotonic()
     assert time.monotonic() - t0 < 1
+
+
+def test_ports_says_what_answers_where(controller, tmp_path, cli, monkeypatch):
+    servo = subprocess.Popen(
+        [sys.executable, "-m", "bioloidctl", "servo", "emulate", "--ids", "1-18"],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
+    try:
+        spty = servo.stdout.readline().strip()
+        monkeypatch.setenv("BIOLOIDCTL_PORTS", f"{controller},{spty},/dev/ttyNOPE")
+        r = cli("ports", "--format", "json")
+        assert r.code == 0, r.err
+        by = {p["device"]: p for p in json.loads(r.out)["ports"]}
+        assert by[controller]["controller"]["name"] == "CM-510"
+        assert by[spty]["servos"]["1000000"] == list(range(1, 19)) and by[spty]["controller"] is None
+        assert "no such device" in by["/dev/ttyNOPE"]["problem"]
+    finally:
+        _stop(servo)
+
+
+def test_port_auto_takes_the_only_port(monkeypatch):
+    from bioloidctl.errors import PortError
+    from bioloidctl.servo import transport as T
+
+    monkeypatch.setattr(T, "serial_ports", lambda: [{"device": "/dev/ttyUSB7"}])
+    assert T.resolve_port("auto") == "/dev/ttyUSB7" and T.resolve_port("/dev/x") == "/dev/x"
+    monkeypatch.setattr(T, "serial_ports", lambda: [{"device": "/dev/a"}, {"device": "/dev/b"}])
+    with pytest.raises(PortError, match="2 serial ports"):
+        T.resolve_port("auto")
+    monkeypatch.setattr(T, "serial_ports", lambda: [])
+    with pytest.raises(PortError, match="no serial port found"):
+        T.resolve_port("auto")

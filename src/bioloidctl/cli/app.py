@@ -61,6 +61,7 @@ _SOURCES: dict[str, tuple[str, str, bool]] = {
     "view": ("view", "view_command", False),
     "servo": ("servo", "servo_app", True),
     "controller": ("controller", "controller_app", True),
+    "ports": ("ports", "ports_command", False),
     "motion": ("motion", "motion_app", True),
     "sim": ("sim", "sim_app", True),
 }

@@ -36,6 +36,7 @@ COMMANDS: tuple[tuple[str, str], ...] = (
     ("view", "The robot in the browser: pose editor, IK handles, motions, live servos."),
     ("servo", "Drive AX-12 servos (Dynamixel Protocol 1.0), or emulate a bus."),
     ("controller", "The CM-510/530: info, upload and download motion pages, play, terminal, emulate."),
+    ("ports", "The serial ports and what answers on each (a controller, servos)."),
     ("motion", "RoboPlus .mtn motion files and CM-510 images: info, validate, fk, edit, play, export, convert."),
     ("sim", "Physics simulation (MuJoCo): hold a pose or play a page; does it fall?"),
 )

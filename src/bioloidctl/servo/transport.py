@@ -301,12 +301,81 @@ def sim_bus(port: str) -> SimBus:
     return SimBus.with_ids(ids, duplicates=dups, presets=presets, faults=faults, baud=baud)
 
 
+def serial_ports() -> list[dict[str, str]]:
+    """The serial ports of this machine (pyserial's list, USB adapters first), each ``device``,
+    ``description``, ``hwid``; plus the paths in ``BIOLOIDCTL_PORTS`` (comma-separated: ptys of
+    the emulators, which no list shows)."""
+    out: list[dict[str, str]] = []
+    try:
+        from serial.tools import list_ports
+
+        for p in sorted(list_ports.comports(), key=lambda p: ("USB" not in (p.hwid or ""), p.device)):
+            out.append({"device": p.device, "description": p.description or "", "hwid": p.hwid or ""})
+    except ImportError:  # pragma: no cover - pyserial is a dependency
+        pass
+    for extra in [x.strip() for x in os.environ.get("BIOLOIDCTL_PORTS", "").split(",") if x.strip()]:
+        if all(e["device"] != extra for e in out):
+            out.append({"device": extra, "description": "from BIOLOIDCTL_PORTS", "hwid": ""})
+    return out
+
+
+def open_problem(device: str) -> str | None:
+    """Why ``device`` cannot be opened, with the fix (None when it opens)."""
+    import errno
+
+    try:
+        fd = os.open(device, os.O_RDWR | os.O_NOCTTY | os.O_NONBLOCK)
+    except OSError as exc:
+        if exc.errno in (errno.EACCES, errno.EPERM):
+            return (
+                "permission denied: add yourself to the dialout group (sudo usermod -aG dialout $USER, "
+                'then log in again) or add a udev rule (MODE="0666")'
+            )
+        if exc.errno == errno.EBUSY:
+            return "busy: another program holds it (RoboPlus, a terminal, another bioloidctl)"
+        if exc.errno == errno.ENOENT:
+            return "no such device: is the adapter plugged in?"
+        return f"cannot open: {exc.strerror}"
+    try:
+        import fcntl
+
+        try:
+            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+            fcntl.flock(fd, fcntl.LOCK_UN)
+        except OSError:
+            return "busy: another program holds it (RoboPlus, a terminal, another bioloidctl)"
+    finally:
+        os.close(fd)
+    return None
+
+
+def resolve_port(port: str) -> str:
+    """``auto`` → the only serial port there is (else an error listing them); anything else as is."""
+    from ..errors import PortError
+
+    if port != "auto":
+        return port
+    found = [p["device"] for p in serial_ports()]
+    if len(found) == 1:
+        return found[0]
+    if not found:
+        raise PortError(
+            "no serial port found: is the adapter plugged in (USB2Dynamixel, LN-101, U2D2)? "
+            "`bioloidctl ports` lists what answers",
+            where="--port auto",
+        )
+    raise PortError(f"{len(found)} serial ports ({', '.join(found)}): name one", where="--port auto")
+
+
 def open_transport(port: str, baud: int = DEFAULT_BAUD) -> Transport:
     """``sim://[?ids=1-18&fault=drop=0.01&baud=57600&dup=3]`` → the in-process simulator (see
     :func:`sim_bus`); ``cm510:DEVICE`` → the bus through a controller in toss mode; anything
     else → pyserial."""
+    port = resolve_port(port)
     if port.startswith("sim://"):
         return SimTransport(sim_bus(port), port, baud)
     if port.startswith("cm510:"):
+        if port == "cm510:auto" or port.startswith("cm510:auto?"):
+            port = "cm510:" + resolve_port("auto") + port[len("cm510:auto") :]
         return TossTransport(port)
     return SerialTransport(port, baud)
