@@ -99,7 +99,8 @@ def test_motion_play_starts_from_the_servos_at_the_steps_time(cli):
         t = time.monotonic()
         r = cli("motion", "play", str(f), "--page", "31", "--port", p, "--torque-on")
         assert r.code == 0, r.err
-        assert "the first move takes 1.00 s from where the servos are" in r.err and time.monotonic() - t >= 1.0
+        # 1.000 s in the file is 125 bytes: 125 ticks of 1/128 s as ROBOTIS' player counts them
+        assert "the first move takes 0.98 s from where the servos are" in r.err and time.monotonic() - t >= 0.97
 
 
 def test_doctor_finds_the_baud_and_a_shared_id(cli):
