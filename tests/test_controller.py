@@ -168,12 +168,12 @@ def test_the_player_blends_and_ramps():
     v = np.diff(x)
     mid = played.steps[1].tick0
     assert v[mid] >= 2 and v[0] == 0  # leaves the key frame at speed; the first step starts from rest
-    assert abs(x[-1] - 712) <= 1 and v[0] < v[5]  # ramps up
+    assert x[-1] == 712 and v[0] < v[5]  # ramps up, ends on the key frame
     # with a pause on the middle step the joint stops there
     steps2 = (steps[0], mtn.Step(steps[1].positions, 0.2, 0.4), steps[2])
     pl2 = timing.play([mtn.Page(1, "p", steps=steps2, inertial_force=10)], start=np.full(26, 412))
     k = pl2.steps[1].tick0 + pl2.steps[1].move
-    assert abs(pl2.pos[k, 1] - 612) <= 1 and np.all(np.diff(pl2.pos[k : k + 20, 1]) == 0)
+    assert pl2.pos[k, 1] == 612 and np.all(np.diff(pl2.pos[k : k + 20, 1]) == 0)
     # an id not driven keeps its start value
     drv = [1] * 26
     drv[5] = 0
@@ -270,7 +270,7 @@ def test_play_moves_the_simulated_servos(controller, cli):
     m1 = m.page(1).steps[-1].positions[1]
     r = cli("servo", "--port", f"cm510:{controller}", "read", "goal_position", "--ids", "1", "--format", "json")
     assert r.code == 0, r.err
-    assert abs(json.loads(r.out)["servos"][0]["goal_position"] - m1) <= 1, r.out  # the player moved id 1 to Bow's end
+    assert json.loads(r.out)["servos"][0]["goal_position"] == m1, r.out  # the player moved id 1 to Bow's end
 
 
 def test_a_controller_that_is_off_or_garbled_is_one_line(tmp_path, cli, monkeypatch):

@@ -134,12 +134,11 @@ def test_profile_and_schedule():
     assert segs[-1].t_end == pytest.approx(total)
     t, pos, pg, _ = playback.sample(segs, 100)
     assert pos.shape == (len(t), 26) and set(pg) == {2, 3, 4}
-    # every key frame is reached at the end of its move (within the unit the player's last
-    # ramp tick may leave)
+    # every key frame is reached exactly at the end of its move
     for s in segs:
         k = np.argmin(np.abs(t - (s.t0 + s.move_s)))
         if abs(t[k] - (s.t0 + s.move_s)) < 1e-9:
-            assert np.allclose(pos[k], s.end, atol=1.0)
+            assert np.allclose(pos[k], s.end)
 
 
 def test_speeds_reach_the_goal_in_time():

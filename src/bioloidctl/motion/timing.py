@@ -24,7 +24,10 @@ over a sequence of pages. One difference is a choice, configurable: ``Action.cpp
 extra call on each change of section (3 a move, 1 more after a pause, 1 at the start); by
 default the schedule counts moves and pauses only — what the page's numbers say, and what
 RoboPlus' arithmetic gives (page 14 of the official file: 60 + 61 ticks = 0.945 s) — and
-``section_ticks=True`` adds them.
+``section_ticks=True`` adds them. And ``Action.cpp`` writes the key frame itself on the
+last-but-one tick of a move ("to remove the last error", its comment says) but recomputes the
+ramp on the last one, which can leave a joint a unit off the key frame until the next step: here
+both last ticks write the key frame, so a page ends on its last key frame exactly.
 """
 
 from __future__ import annotations
@@ -212,13 +215,16 @@ def play(
                     out = np.where(still, startv, startv + _short(_tdiv(main_angle * c, num)))
                     goal = np.where(still, goal, main_speed)
                 elif name == "post":
-                    if c == num - 1:
+                    if c >= num - 1:  # the last ticks write the key frame itself (see the module doc)
                         out = np.where(still, startv, target)
                     else:
-                        iN = _short(_tdiv((0 - last_out) * c, num))
-                        zpos = startv + _short(_tdiv((last_out + (iN >> 1)) * c * 144, 15) >> 9)
+                        zpos = startv + _short(
+                            _tdiv((last_out + (_short(_tdiv(-last_out * c, num)) >> 1)) * c * 144, 15) >> 9
+                        )
                         kpos = startv + _short(_tdiv(main_angle * c, num))
                         out = np.where(still, startv, np.where(zero, zpos, kpos))
+                    if c != num - 1:
+                        iN = _short(_tdiv((0 - last_out) * c, num))
                         goal = np.where(still, goal, np.where(zero, last_out + iN, main_speed))
                 else:
                     out = value
