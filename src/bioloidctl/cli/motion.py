@@ -16,7 +16,7 @@ from ..ax12 import deg_from_position
 from ..errors import JointLimitError, ServoError, UsageError
 from ..kinematics import balance
 from ..motion import check as checkmod
-from ..motion import mtn, playback
+from ..motion import mtn, playback, timing
 from . import options as opt
 from .common import (
     Format,
@@ -54,7 +54,7 @@ def _page_record(p: mtn.Page, ids: list[int]) -> dict[str, Any]:
         "inertial_force": p.inertial_force,
         "compliance": {str(i): p.compliance[i] for i in ids},
         "duration_s": round(p.duration_s(), 6),
-        "schedule": "time" if p.schedule == 0x0A else "speed",
+        "schedule": "time" if p.schedule == timing.TIME_BASE else "speed",
     }
 
 
@@ -535,7 +535,7 @@ def convert_cmd(
         lost = [
             f"page {p.number}: speed-base schedule (CM-5) written as time base"
             for p in m.pages
-            if p.steps and p.schedule != 0x0A
+            if p.steps and p.schedule != timing.TIME_BASE
         ]
         if m.offsets is not None:
             lost.append("page 0 (the offsets) is not carried by a text .mtn")

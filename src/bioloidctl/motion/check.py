@@ -8,6 +8,7 @@ import numpy as np
 
 from ..ax12 import deg_from_position
 from .mtn import MAX_STEPS, Motion
+from .timing import TIME_BASE
 
 #: the e-manual's bounds (8 ms units): time 0.072…2.04 s, pause 0…2.04 s
 TIME_MIN_S, TIME_MAX_S, PAUSE_MAX_S = 0.072, 2.04, 2.04
@@ -62,7 +63,7 @@ def check(m: Motion, ids: list[int], limits_deg: dict[int, tuple[float, float]])
         if len(p.steps) > MAX_STEPS:
             out.append({"kind": "too_many_steps", "page": p.number, "steps": len(p.steps)})
         for k, s in enumerate(p.steps):
-            if p.schedule != 0x0A:
+            if p.schedule != TIME_BASE:
                 continue  # speed base: the time byte is a speed
             if not TIME_MIN_S - 1e-9 <= s.time_s <= TIME_MAX_S + 1e-9:
                 out.append({"kind": "timing", "page": p.number, "step": k + 1, "what": f"time {s.time_s} s"})

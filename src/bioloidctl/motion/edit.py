@@ -16,8 +16,9 @@ from ..ax12 import POSITION_MAX, position_from_deg
 from ..fileio import write_atomic
 from .check import TIME_MAX_S, TIME_MIN_S
 from .mtn import MAX_STEPS, MotionError, Page, Step, loads, splice
+from .timing import BYTE_S
 
-TICK_S = 0.008
+TICK_S = BYTE_S  # RoboPlus' 8 ms grid
 
 
 def _steps_ok(p: Page, where: str) -> Page:

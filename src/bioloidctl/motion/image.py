@@ -25,31 +25,18 @@ from __future__ import annotations
 
 import struct
 
-from .mtn import MAX_PAGES, MAX_STEPS, N_IDS, Motion, MotionError, Page, Step
+from .pages import MAX_PAGES, MAX_STEPS, N_IDS, Motion, MotionError, Page, Step
+from .timing import BYTE_S, SPEED_BASE, speed_byte, time_byte
 
 PAGE_BYTES = 512
 CM510_PAGES = 256
 CM5_PAGES = 128
 CM510_BYTES = PAGE_BYTES * CM510_PAGES  # 131072
 CM5_BYTES = PAGE_BYTES * CM5_PAGES  # 65536
-TIME_BASE = 0x0A
-SPEED_BASE = 0x00
 INVALID_BIT = 0x4000
 TORQUE_OFF_BIT = 0x2000
 UNUSED_POSITION = INVALID_BIT | 512
 NAME_BYTES = 14
-#: one text-file time unit (a byte of time or pause) in seconds, as RoboPlus writes it
-BYTE_S = 0.008
-
-
-def speed_byte(rate: float) -> int:
-    """The page's speed byte for a speed rate: ``int(32 / rate)`` (1…255)."""
-    return max(1, min(255, int(32.0 / rate + 1e-9)))
-
-
-def time_byte(seconds: float) -> int:
-    """A step time or pause in bytes of 8 ms (0…255)."""
-    return max(0, min(255, round(seconds / BYTE_S)))
 
 
 def checksum_ok(page: bytes) -> bool:

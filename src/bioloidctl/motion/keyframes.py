@@ -21,8 +21,7 @@ from .mtn import MAX_PAGES, MAX_STEPS, N_IDS, Motion, MotionError, Page, Step
 
 #: the grid: one player tick, what a time byte lasts at speed rate 1
 TICK_S = timing.TICK_S
-#: what the text file writes for one time byte
-BYTE_S = 0.008
+BYTE_S = timing.BYTE_S
 
 
 def keyframe_indices(q: np.ndarray, tol_deg: float, min_ticks: int, max_ticks: int) -> list[int]:

@@ -38,6 +38,8 @@ from dataclasses import dataclass
 import numpy as np
 
 TICK_S = 1.0 / 128.0
+#: what the text file writes for one byte of time or pause
+BYTE_S = 0.008
 TIME_BASE = 0x0A
 SPEED_BASE = 0x00
 N_IDS = 26
@@ -47,24 +49,29 @@ def seconds(ticks: int | float) -> float:
     return float(ticks) * TICK_S
 
 
+def speed_byte(rate: float) -> int:
+    """The speed byte of a speed rate: ``int(32 / rate)`` (1…255)."""
+    return max(1, min(255, int(32.0 / (rate if rate > 0 else 1.0) + 1e-9)))
+
+
+def time_byte(seconds_: float) -> int:
+    """A step time or pause in bytes of 8 ms, as the text file writes them (0…255)."""
+    return max(0, min(255, round(seconds_ / BYTE_S)))
+
+
 def speed_of(page) -> int:
-    """The page's speed byte: ``int(32 / speed rate)`` (1…255)."""
-    rate = page.speed_rate if page.speed_rate > 0 else 1.0
-    return max(1, min(255, int(32.0 / rate + 1e-9)))
-
-
-def _byte(seconds_: float) -> int:
-    return max(0, min(255, round(seconds_ / 0.008)))
+    """The page's speed byte."""
+    return speed_byte(page.speed_rate)
 
 
 def pause_ticks(page, step) -> int:
-    return (_byte(step.pause_s) << 5) // speed_of(page)
+    return (time_byte(step.pause_s) << 5) // speed_of(page)
 
 
 def move_ticks(page, step, travel: int = 0) -> int:
     """Ticks of a step's move before the ramp rule (``travel``: the largest joint travel in
     position units, used by speed-base pages only)."""
-    speed256 = (_byte(step.time_s) * speed_of(page)) >> 5
+    speed256 = (time_byte(step.time_s) * speed_of(page)) >> 5
     if page.schedule == TIME_BASE:
         return speed256
     return (int(travel) * 40) // (max(1, speed256) * 3)

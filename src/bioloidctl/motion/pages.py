@@ -1,0 +1,86 @@
+"""A motion's pages and steps as data: what the text ``.mtn`` (:mod:`.mtn`) and the controller's
+flash image (:mod:`.image`) are both read into and written from."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+from ..errors import BioloidError
+from .timing import TIME_BASE
+
+N_IDS = 26
+MAX_STEPS = 7
+MAX_PAGES = 255
+#: the reader's ranges (RoboPlus: times and pauses up to 2.04 s, repeat up to 255, speed rate
+#: 0.1…10 in its GUI); beyond them a file is not a motion but a way to hang a player
+MAX_STEP_S = 60.0
+MAX_REPEAT = 255
+MIN_RATE, MAX_RATE = 0.01, 100.0
+MAX_BYTES = 16 * 1024 * 1024
+
+
+class MotionError(BioloidError):
+    """A malformed motion file."""
+
+
+@dataclass(frozen=True)
+class Step:
+    """One key frame: ``positions`` (26 AX-12 values, index = id), then ``pause_s``, ``time_s``.
+    ``time_s`` is the move from the previous step to this one, ``pause_s`` the hold after it."""
+
+    positions: tuple[int, ...]
+    pause_s: float
+    time_s: float
+
+
+@dataclass(frozen=True)
+class Page:
+    number: int
+    name: str = ""
+    compliance: tuple[int, ...] = (5,) * N_IDS
+    next: int = 0
+    exit: int = 0
+    repeat: int = 1
+    speed_rate: float = 1.0
+    inertial_force: int = 32
+    steps: tuple[Step, ...] = ()
+    line: int | None = field(default=None, compare=False)
+    #: 0x0A time base (RoboPlus, every text file), 0x00 speed base (the CM-5 Motion Editor's
+    #: binary files: a step's time byte is then a speed)
+    schedule: int = TIME_BASE
+
+    @property
+    def empty(self) -> bool:
+        return not self.steps and not self.name.strip()
+
+    def duration_s(self) -> float:
+        """Play time of the page as ROBOTIS' player counts it: repeat × Σ(move + pause ticks)
+        of 1/128 s (see :mod:`bioloidctl.motion.timing`)."""
+        from .timing import page_ticks, seconds
+
+        return self.repeat * seconds(page_ticks(self))
+
+
+@dataclass(frozen=True)
+class Motion:
+    version: str = "1.00"
+    enable: tuple[int, ...] = (0,) + (1,) * 18 + (0,) * 7
+    motor_type: tuple[int, ...] | None = None
+    pages: tuple[Page, ...] = ()
+    source: str | None = field(default=None, compare=False)
+    normalised: tuple[str, ...] = field(default=(), compare=False)
+    #: pages of a binary image whose checksum fails: (page, why); they read as empty pages
+    bad_pages: tuple[tuple[int, str], ...] = field(default=(), compare=False)
+    #: page 0 of a controller image (the calibration offsets), raw; None for a text file
+    offsets: bytes | None = field(default=None, compare=False)
+    #: where it was read from: "text" (.mtn), "cm510" (a 131072-byte image), "cm5" (a 64 KiB file)
+    kind: str = field(default="text", compare=False)
+
+    def page(self, number: int) -> Page:
+        for p in self.pages:
+            if p.number == number:
+                return p
+        raise MotionError(f"no page {number} (the file has {len(self.pages)})", where=self.source)
+
+    def enabled_ids(self) -> list[int]:
+        return [i for i, e in enumerate(self.enable) if e]
