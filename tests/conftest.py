@@ -3,6 +3,8 @@ from __future__ import annotations
 import os
 import subprocess
 import sys
+from collections.abc import Iterator
+from contextlib import contextmanager
 from pathlib import Path
 
 import numpy as np
@@ -58,3 +60,22 @@ def run(*args: str, input: str | None = None, cwd: Path | None = None) -> Result
 @pytest.fixture
 def cli():
     return run
+
+
+@contextmanager
+def serving(*args: str) -> Iterator[str]:
+    """``python -m bioloidctl ARGS`` (an emulator) in the background: yields the pty path it
+    prints first, and stops it after."""
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "bioloidctl", *args], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True
+    )
+    path = proc.stdout.readline().strip()
+    try:
+        assert path.startswith("/dev/"), proc.stderr.read()
+        yield path
+    finally:
+        proc.terminate()
+        try:
+            proc.wait(5)
+        except subprocess.TimeoutExpired:
+            proc.kill()

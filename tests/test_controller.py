@@ -5,16 +5,13 @@ from __future__ import annotations
 
 import json
 import struct
-import subprocess
-import sys
-import time
 
 import numpy as np
 import pytest
 
 from bioloidctl.motion import image as img
 from bioloidctl.motion import mtn, timing
-from conftest import data_file
+from conftest import data_file, serving
 
 OFFICIAL = "motions/bio_prm_humanoidtypea_en.mtn"
 
@@ -185,30 +182,13 @@ def test_the_player_blends_and_ramps():
 
 
 def _emulator(*args: str):
-    proc = subprocess.Popen(
-        [sys.executable, "-m", "bioloidctl", "controller", "emulate", *args],
-        stdout=subprocess.PIPE,
-        stderr=subprocess.PIPE,
-        text=True,
-    )
-    path = proc.stdout.readline().strip()
-    assert path.startswith("/dev/"), proc.stderr.read()
-    return proc, path
-
-
-def _stop(proc) -> None:
-    proc.terminate()
-    try:
-        proc.wait(5)
-    except subprocess.TimeoutExpired:
-        proc.kill()
+    return serving("controller", "emulate", *args)
 
 
 @pytest.fixture
 def controller():
-    proc, path = _emulator("--image", str(data_file(OFFICIAL)))
-    yield path
-    _stop(proc)
+    with _emulator("--image", str(data_file(OFFICIAL))) as path:
+        yield path
 
 
 def test_info_upload_download_upload(controller, tmp_path, cli, monkeypatch):
@@ -251,7 +231,7 @@ def test_info_upload_download_upload(controller, tmp_path, cli, monkeypatch):
     assert r.code == 0, r.err and mtn.read(t).page(40).name == "mine"
 
 
-def test_toss_mode_scan_and_pose(controller, cli):
+def test_toss_mode_scan_and_read(controller, cli):
     r = cli("servo", "--port", f"cm510:{controller}", "scan", "--ids", "0-30")
     assert r.code == 0, r.err
     assert "18 servo(s)" in r.out and "toss mode" in r.err and "reset" in r.err
@@ -275,30 +255,24 @@ def test_play_moves_the_simulated_servos(controller, cli):
 
 def test_a_controller_that_is_off_or_garbled_is_one_line(tmp_path, cli, monkeypatch):
     monkeypatch.setenv("XDG_STATE_HOME", str(tmp_path / "state"))
-    proc, path = _emulator("--fault", "off")
-    try:
+    with _emulator("--fault", "off") as path:
         r = cli("controller", "info", "--port", path)
         assert r.code == 1 and len(r.err.strip().splitlines()) == 1
         assert "no reply" in r.err and "MODE" in r.err
-    finally:
-        _stop(proc)
-    proc, path = _emulator("--image", str(data_file(OFFICIAL)), "--fault", "garble=1")
-    try:  # every reply has a byte changed: caught (a page read twice differs), nothing written
+    with _emulator("--image", str(data_file(OFFICIAL)), "--fault", "garble=1") as path:
+        # every reply has a byte changed: caught (a page read twice differs), nothing written
         r = cli("controller", "upload", "--port", path, "-o", str(tmp_path / "x.bin"), "--pages", "1-3")
         assert r.code == 1 and len(r.err.strip().splitlines()) == 1, r.err
         assert not (tmp_path / "x.bin").exists()
         r = cli("controller", "download", str(data_file(OFFICIAL)), "--port", path, "--pages", "1")
         assert r.code == 1 and "nothing was changed" in r.err, r.err
-    finally:
-        _stop(proc)
 
 
 def test_a_reset_mid_download_is_restored_from_the_backup(tmp_path, cli, monkeypatch):
     monkeypatch.setenv("XDG_STATE_HOME", str(tmp_path / "state"))
     src = data_file(OFFICIAL)
     # the backup reads 256 pages; the reset hits while the second page written arrives
-    proc, path = _emulator("--image", str(src), "--fault", "reset_after=700")
-    try:
+    with _emulator("--image", str(src), "--fault", "reset_after=700") as path:
         other = tmp_path / "other.bin"
         data, _ = img.dumps(mtn.read(src))
         buf = bytearray(data)
@@ -314,8 +288,6 @@ def test_a_reset_mid_download_is_restored_from_the_backup(tmp_path, cli, monkeyp
         up = tmp_path / "after.bin"
         assert cli("controller", "upload", "--port", path, "-o", str(up)).code == 0
         assert up.read_bytes() == data  # the flash as it was
-    finally:
-        _stop(proc)
 
 
 def test_terminal_sends_lines_and_files(controller, tmp_path, cli):
@@ -342,19 +314,10 @@ def test_emulator_in_process_toss_relay():
     assert c.feed(b"v\r\n") != b"{[CM-510:emulated]}\n"  # no way out but a reset
     c.reset()
     assert c.feed(b"v\r\n").startswith(b"{[CM-510:")
-    t0 = time.monotonic()
-    assert time.monotonic() - t0 < 1
 
 
 def test_ports_says_what_answers_where(controller, tmp_path, cli, monkeypatch):
-    servo = subprocess.Popen(
-        [sys.executable, "-m", "bioloidctl", "servo", "emulate", "--ids", "1-18"],
-        stdout=subprocess.PIPE,
-        stderr=subprocess.PIPE,
-        text=True,
-    )
-    try:
-        spty = servo.stdout.readline().strip()
+    with serving("servo", "emulate", "--ids", "1-18") as spty:
         monkeypatch.setenv("BIOLOIDCTL_PORTS", f"{controller},{spty},/dev/ttyNOPE")
         r = cli("ports", "--format", "json")
         assert r.code == 0, r.err
@@ -362,8 +325,6 @@ def test_ports_says_what_answers_where(controller, tmp_path, cli, monkeypatch):
         assert by[controller]["controller"]["name"] == "CM-510"
         assert by[spty]["servos"]["1000000"] == list(range(1, 19)) and by[spty]["controller"] is None
         assert "no such device" in by["/dev/ttyNOPE"]["problem"]
-    finally:
-        _stop(servo)
 
 
 def test_port_auto_takes_the_only_port(monkeypatch):

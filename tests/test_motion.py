@@ -11,7 +11,7 @@ import pytest
 from bioloidctl.errors import BioloidError
 from bioloidctl.motion import check as checkmod
 from bioloidctl.motion import mtn, playback, timing
-from conftest import data_file
+from conftest import data_file, serving
 
 OFFICIAL = "motions/bio_prm_humanoidtypea_en.mtn"
 
@@ -210,20 +210,10 @@ def test_cli_play_dry_run_and_limits(cli, tmp_path):
 
 
 def test_play_reaches_the_last_key_frame(cli):
-    import subprocess
-    import sys
-
     from bioloidctl.servo.bus import Bus
     from bioloidctl.servo.transport import open_transport
 
-    proc = subprocess.Popen(
-        [sys.executable, "-m", "bioloidctl", "servo", "emulate", "--return-delay-us", "0"],
-        stdout=subprocess.PIPE,
-        stderr=subprocess.DEVNULL,
-        text=True,
-    )
-    try:
-        path = proc.stdout.readline().strip()
+    with serving("servo", "emulate", "--return-delay-us", "0") as path:
         r = cli("motion", "play", str(data_file("motions/single-page-bow.mtn")), "--page", "1", "--port", path)
         assert r.code == 1 and "torque is off" in r.err and "nothing sent" in r.err  # the servos start limp
         bow = str(data_file("motions/single-page-bow.mtn"))
@@ -233,9 +223,6 @@ def test_play_reaches_the_last_key_frame(cli):
         last = mtn.read(data_file("motions/single-page-bow.mtn")).page(1).steps[-1].positions
         assert [bus.read(i, "goal_position") for i in range(1, 19)] == list(last[1:19])
         bus.close()
-    finally:
-        proc.terminate()
-        proc.wait(5)
 
 
 def test_motion_fk_of_every_page_in_one_run(cli):

@@ -7,40 +7,21 @@ from __future__ import annotations
 import json
 import os
 import shutil
-import subprocess
-import sys
 import time
-from contextlib import contextmanager
 
 import pytest
 
 from bioloidctl.servo.bus import Bus
 from bioloidctl.servo.transport import open_transport
-from conftest import data_file
+from conftest import data_file, serving
 
 pytestmark = pytest.mark.skipif(not os.path.exists("/dev/ptmx"), reason="needs pseudo-terminals")
 INIT = {1: 205, 2: 818, 3: 251, 4: 772, 5: 512, 6: 512, 7: 358, 8: 666, 9: 512, 10: 512, 11: 475, 12: 549, 13: 437,
         14: 587, 15: 549, 16: 475, 17: 512, 18: 512}  # fmt: skip
 
 
-@contextmanager
 def emulator(*extra: str):
-    proc = subprocess.Popen(
-        [sys.executable, "-m", "bioloidctl", "servo", "emulate", "--return-delay-us", "20", *extra],
-        stdout=subprocess.PIPE,
-        stderr=subprocess.PIPE,
-        text=True,
-    )
-    path = proc.stdout.readline().strip()
-    assert path.startswith("/dev/"), proc.stderr.read()
-    try:
-        yield path
-    finally:
-        proc.terminate()
-        try:
-            proc.wait(5)
-        except subprocess.TimeoutExpired:
-            proc.kill()
+    return serving("servo", "emulate", "--return-delay-us", "20", *extra)
 
 
 def goals(path: str, ids=range(1, 19), baud: int = 1_000_000) -> dict[int, int]:

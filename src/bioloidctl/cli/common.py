@@ -151,3 +151,25 @@ def default_format() -> Format:
 
 def stdout_console() -> Console:
     return Console(highlight=False, soft_wrap=False, width=200 if not sys.stdout.isatty() else None)
+
+
+def serve_until_stopped(serve: Callable[[Callable[[str], None], Callable[[], bool]], None], banner: str) -> None:
+    """Run a pseudo-terminal server (``serve(on_ready, stop)``, as the emulators take) until
+    SIGINT or SIGTERM: the terminal's path is the first line of stdout, ``banner`` (its
+    ``{path}`` filled in) goes to stderr."""
+    import signal
+
+    stopped = {"flag": False}
+
+    def _stop(*_: Any) -> None:
+        stopped["flag"] = True
+
+    signal.signal(signal.SIGTERM, _stop)
+    signal.signal(signal.SIGINT, _stop)
+
+    def ready(path: str) -> None:
+        sys.stdout.write(path + "\n")
+        sys.stdout.flush()
+        err_console.print(banner.format(path=path), markup=False)
+
+    serve(ready, lambda: stopped["flag"])

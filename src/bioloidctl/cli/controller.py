@@ -2,16 +2,15 @@
 
 from __future__ import annotations
 
-import signal
 import sys
 import time
 from pathlib import Path
-from typing import Any, Optional
+from typing import Optional
 
 import typer
 
 from ..errors import UsageError
-from .common import InfoFormat, emit_json, err_console, handle_errors, stdout_console, warn
+from .common import InfoFormat, emit_json, err_console, handle_errors, serve_until_stopped, stdout_console, warn
 
 controller_app = typer.Typer(
     help="The CM-510/530 controller over its serial cable: info, upload, download, play, stop, terminal, emulate.",
@@ -83,14 +82,13 @@ def upload_cmd(
     """Read the motion pages from the controller's flash into a file (.bin keeps page 0, the
     offsets; .mtn is RoboPlus' text, without them)."""
     from ..controller import flash
-    from ..fileio import write_atomic
+    from ..fileio import check_writable, write_atomic
     from ..motion import image as img
     from ..motion import mtn
 
     want = None if pages is None else flash.parse_pages(pages, allow_zero=True)
     if not mtn.is_image_path(out) and not str(out).lower().endswith(".mtn"):
         raise UsageError("write FILE.bin (the CM-510 image) or FILE.mtn (text)", where=str(out))
-    from ..fileio import check_writable
 
     check_writable(out)
     ctrl = _open(port)
@@ -105,10 +103,8 @@ def upload_cmd(
     finally:
         ctrl.close()
     m = mtn.loads(data, str(out))
-    if mtn.is_image_path(out):
-        write_atomic(out, data)
-    else:
-        write_atomic(out, mtn.dumps(m))
+    written = data if mtn.is_image_path(out) else mtn.dumps(m)
+    write_atomic(out, written)
     for k, why in m.bad_pages:
         if want is None or k in want:
             warn(f"page {k} is not a motion ({why})")
@@ -119,7 +115,7 @@ def upload_cmd(
             "pages_read": len(want or flash.ALL_PAGES),
             "motion_pages": sum(1 for p in m.pages if p.steps),
             "bad_pages": [{"page": k, "why": why} for k, why in m.bad_pages],
-            "bytes": len(data) if mtn.is_image_path(out) else len(mtn.dumps(m)),
+            "bytes": len(written),
             "format": "cm510" if mtn.is_image_path(out) else "text",
             "image_bytes": img.CM510_BYTES,
         }
@@ -246,16 +242,16 @@ def terminal_cmd(
     checksum: bool = typer.Option(False, "--checksum", help="With --send: one byte-sum byte after the file."),
     linger: float = typer.Option(1.0, "--linger", help="Seconds to keep reading after the input ends."),
 ) -> None:
-    """A console like RoboPlus Terminal: 57600 8N1, Enter sends CR LF, what the controller says
-    goes to stdout. Interactive on a terminal (Ctrl-] quits); else stdin's lines are sent."""
+    """A console like RoboPlus Terminal: 57600 8N1, Enter sends CR LF (?eol=cr|lf on the port),
+    what the controller says goes to stdout. Interactive on a terminal (Ctrl-] quits); else
+    stdin's lines are sent."""
     import os
     import select
 
-    from ..controller.client import PC_BAUD
-    from ..servo.transport import open_transport
+    from ..servo.transport import EOLS
 
-    dev = port.partition("?")[0]
-    t = open_transport(dev, PC_BAUD)
+    ctrl = _open(port)
+    t, enter, dev = ctrl.t, EOLS[ctrl.s.eol], ctrl.where
     out = sys.stdout.buffer
 
     def pump(seconds: float) -> None:
@@ -277,7 +273,7 @@ def terminal_cmd(
             return
         if not sys.stdin.isatty():
             for line in sys.stdin:
-                t.write(line.rstrip("\r\n").encode("latin-1", "replace") + b"\r\n")
+                t.write(line.rstrip("\r\n").encode("latin-1", "replace") + enter)
                 pump(0.2)
             pump(linger)
             return
@@ -299,7 +295,7 @@ def terminal_cmd(
                     key = os.read(fd, 64)
                     if b"\x1d" in key:
                         break
-                    t.write(key.replace(b"\r", b"\r\n"))
+                    t.write(key.replace(b"\r", enter))
         finally:
             termios.tcsetattr(fd, termios.TCSADRAIN, old)
     finally:
@@ -336,17 +332,7 @@ def emulate_cmd(
     r = builtin()
     bus = SimBus.with_ids(id_list, {mo.id: mo.init for mo in r.motors})
     ctrl = CM510(bus, flash_bytes, Settings(name=name, version=firmware), faults)
-    stop = {"flag": False}
-
-    def _stop(*_: Any) -> None:
-        stop["flag"] = True
-
-    signal.signal(signal.SIGTERM, _stop)
-    signal.signal(signal.SIGINT, _stop)
-
-    def ready(path: str) -> None:
-        sys.stdout.write(path + "\n")
-        sys.stdout.flush()
-        err_console.print(f"emulating a {name} (57600 bps) with AX-12 ids {ids} on {path}; Ctrl-C stops", markup=False)
-
-    serve_pty(ctrl, ready, lambda: stop["flag"], pace=1.0 if real_time else 0.0)
+    serve_until_stopped(
+        lambda ready, stop: serve_pty(ctrl, ready, stop, pace=1.0 if real_time else 0.0),
+        f"emulating a {name} (57600 bps) with AX-12 ids {ids} on {{path}}; Ctrl-C stops",
+    )

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import signal
 import sys
 import time
 from pathlib import Path
@@ -20,7 +19,7 @@ from ..servo.pose import DEFAULT_MOVE_S, checked_goals, safe_move
 from ..servo.simulator import Faults, SimBus, serve_pty
 from ..servo.transport import DEFAULT_BAUD, latency_warning, open_transport, parse_ids
 from . import options as opt
-from .common import InfoFormat, emit_json, err_console, handle_errors, stdout_console, warn
+from .common import InfoFormat, emit_json, err_console, handle_errors, serve_until_stopped, stdout_console, warn
 
 servo_app = typer.Typer(
     help="Drive AX-12 servos (Dynamixel Protocol 1.0): scan, read, write, poses; or emulate a bus.",
@@ -726,17 +725,7 @@ def emulate_cmd(
         return_delay_us=return_delay_us,
         baud=baud,
     )
-    stop = {"flag": False}
-
-    def _stop(*_: Any) -> None:
-        stop["flag"] = True
-
-    signal.signal(signal.SIGTERM, _stop)
-    signal.signal(signal.SIGINT, _stop)
-
-    def ready(path: str) -> None:
-        sys.stdout.write(path + "\n")
-        sys.stdout.flush()
-        err_console.print(f"simulating AX-12 ids {ids} at {baud} bps on {path}; Ctrl-C stops", markup=False)
-
-    serve_pty(bus, ready, lambda: stop["flag"])
+    serve_until_stopped(
+        lambda ready, stop: serve_pty(bus, ready, stop),
+        f"simulating AX-12 ids {ids} at {baud} bps on {{path}}; Ctrl-C stops",
+    )

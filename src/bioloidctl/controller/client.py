@@ -11,11 +11,11 @@ from __future__ import annotations
 import re
 import time
 from dataclasses import dataclass
-from typing import ClassVar
 from urllib.parse import parse_qs
 
 from ..errors import BioloidError, UsageError
 from ..motion import image as img
+from ..servo.transport import EOLS
 
 PC_BAUD = 57600
 PAGE = img.PAGE_BYTES
@@ -47,8 +47,6 @@ class LinkSettings:
     chunk_wait_s: float = 0.0
     timeout_s: float = 1.0
 
-    EOLS: ClassVar[dict[str, bytes]] = {"crlf": b"\r\n", "cr": b"\r", "lf": b"\n"}
-
     @classmethod
     def from_query(cls, query: str, where: str) -> LinkSettings:
         s = cls()
@@ -57,7 +55,7 @@ class LinkSettings:
             val = v[-1]
             try:
                 if k == "eol":
-                    if val not in cls.EOLS:
+                    if val not in EOLS:
                         raise ValueError
                     s.eol = val
                 elif k in ("page_wait_ms", "chunk_wait_ms", "timeout_ms"):
@@ -69,8 +67,6 @@ class LinkSettings:
                     s.chunk = int(val)
                     if not 1 <= s.chunk <= PAGE:
                         raise ValueError
-                elif k == "toss":
-                    pass  # the servo side's
                 else:
                     raise UsageError(
                         f"unknown setting {k!r}; use eol, page_wait_ms, chunk, chunk_wait_ms, timeout_ms", where=where
@@ -115,7 +111,7 @@ class Controller:
 
     # -- the line ----------------------------------------------------------------------------------
     def send_line(self, text: str) -> None:
-        self.t.write(text.encode("latin-1") + LinkSettings.EOLS[self.s.eol])
+        self.t.write(text.encode("latin-1") + EOLS[self.s.eol])
 
     def read_until(self, end: bytes, timeout: float | None = None, size: int | None = None) -> bytes:
         """Bytes until ``end`` (after ``size`` raw bytes, when given), or what came by the deadline."""

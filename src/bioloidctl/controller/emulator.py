@@ -25,7 +25,7 @@ import numpy as np
 
 from ..motion import image as img
 from ..motion import timing
-from ..servo.simulator import SimBus
+from ..servo.simulator import SimBus, raw_pty
 
 PAGE = img.PAGE_BYTES
 PC_BAUD = 57600
@@ -129,7 +129,6 @@ class CM510:
         self.received_total = 0
         self.playing: _Playing | None = None
         self.rplay_page = img.empty_page()
-        self.resets = getattr(self, "resets", -1) + 1
 
     # -- the serial side ---------------------------------------------------------------------------
     def feed(self, data: bytes) -> bytes:
@@ -152,7 +151,7 @@ class CM510:
                 if self.faults.reset_after is not None and self.received_total + take > self.faults.reset_after:
                     take = max(0, self.faults.reset_after - self.received_total)
                     got += data[i : i + take]
-                    self._save_whole_pages(kind, addr, got, final=False)
+                    self._save_whole_pages(kind, addr, got)
                     self.faults.reset_after = None  # one reset
                     self.reset()
                     return bytes(out)
@@ -185,7 +184,7 @@ class CM510:
             return bytes(b)
         return reply
 
-    def _save_whole_pages(self, kind: str, addr: int, got: bytearray, final: bool) -> None:
+    def _save_whole_pages(self, kind: str, addr: int, got: bytearray) -> None:
         if kind != "ld":
             return
         whole = len(got) // PAGE
@@ -201,7 +200,7 @@ class CM510:
     def _finish_receive(self, kind: str, addr: int, got: bytearray) -> bytes:
         self.mode, self.receive = "manage", None
         if kind == "ld":
-            self._save_whole_pages(kind, addr, got, final=True)
+            self._save_whole_pages(kind, addr, got)
             return b""
         self.rplay_page = bytes(got[:PAGE])
         return b"{[SUCCESS]}\n{[ME]}\n" if img.checksum_ok(self.rplay_page) else b"{[FAILURE]}\n{[ME]}\n"
@@ -394,14 +393,8 @@ def serve_pty(ctrl: CM510, on_ready: Callable[[str], None], stop: Callable[[], b
     """Serve ``ctrl`` on a new pseudo-terminal until ``stop()``; ``on_ready(path)`` gets the path.
     ``pace`` 1.0 sends replies at 57600 bps (a byte every 174 µs) as on the real line; 0 as fast
     as the terminal takes them."""
-    import tty
-
-    master, slave = os.openpty()
-    tty.setraw(slave)
-    tty.setraw(master)
-    path = os.ttyname(slave)
-    on_ready(path)
-    try:
+    with raw_pty() as (master, _slave, path):
+        on_ready(path)
         while not stop():
             wait = timing.TICK_S / 2 if ctrl.playing is not None else 0.05
             r, _, _ = select.select([master], [], [], wait)
@@ -421,6 +414,3 @@ def serve_pty(ctrl: CM510, on_ready: Callable[[str], None], stop: Callable[[], b
                         time.sleep(min(64, len(reply) - k) * BYTE_S * pace)
                 else:
                     os.write(master, reply)
-    finally:
-        os.close(master)
-        os.close(slave)

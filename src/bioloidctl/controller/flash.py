@@ -12,6 +12,7 @@ from pathlib import Path
 from ..fileio import write_atomic
 from ..motion import image as img
 from ..motion import mtn
+from ..ranges import int_ranges
 from .client import Controller, ControllerError
 
 ALL_PAGES = list(range(img.CM510_PAGES))
@@ -23,18 +24,7 @@ def parse_pages(text: str | None, allow_zero: bool = False) -> list[int]:
 
     if text is None or text.strip() == "all":
         return list(range(0 if allow_zero else 1, img.CM510_PAGES))
-    out: list[int] = []
-    for part in [p.strip() for p in text.split(",") if p.strip()]:
-        try:
-            if "-" in part:
-                a, b = (int(x) for x in part.split("-", 1))
-                if a > b:
-                    raise ValueError
-                out.extend(range(a, b + 1))
-            else:
-                out.append(int(part))
-        except ValueError:
-            raise UsageError(f"{part!r} is not a page or a range A-B", where="--pages") from None
+    out = int_ranges(text, "a page", "--pages")
     lo = 0 if allow_zero else 1
     for n in out:
         if not lo <= n < img.CM510_PAGES:
@@ -42,7 +32,7 @@ def parse_pages(text: str | None, allow_zero: bool = False) -> list[int]:
             raise UsageError(what, where="--pages")
     if not out:
         raise UsageError("no pages named", where="--pages")
-    return sorted(set(out))
+    return out
 
 
 def default_backup_path() -> Path:

@@ -168,9 +168,8 @@ def play(
     for j, (p, k, s) in enumerate(seq):
         pos = np.asarray(s.positions, dtype=np.int64)
         cur = np.where(drv, pos, target)
-        begin = target.copy()
-        prev = target
-        startv = target.copy()  # the player starts each step from the previous target
+        prev = target  # the previous target: where the player starts each step
+        startv = prev.copy()
         target = cur
         moving = target - startv
         if j + 1 < len(seq):
@@ -183,7 +182,7 @@ def play(
         zero = ~keeps | bool(P) | finished
         travel = int(np.abs(moving[drv]).max()) if drv.any() else 0
         T, a = ramps(move_ticks(p, s, travel), p.inertial_force)
-        plans.append(StepPlan(p.number, k, tick, T, a, P, begin, cur.copy()))
+        plans.append(StepPlan(p.number, k, tick, T, a, P, prev.copy(), cur.copy()))
         pre2, main2 = 2 * a, 2 * T - 2 * a
         div1, div2 = max(1, pre2 + 2 * main2), max(1, 2 * main2)
         l_move = _tdiv(moving * 2560, 12)
@@ -195,18 +194,17 @@ def play(
         still = moving == 0
         sections = (("pre", a), ("main", T - 2 * a), ("post", a), ("pause", P))
         for name, num in sections:
-            if name == "main":
-                if num >= 0:
-                    keep_angle = (
-                        np.zeros(N_IDS, np.int64) if T - a == 0 else _short(_tdiv((moving - accel_angle) * num, T - a))
-                    )
-                    zero_angle = moving - accel_angle - _short(_tdiv(main_speed * a * 12, 5) >> 8)
-                    main_angle = np.where(zero, zero_angle, keep_angle)
+            if name == "main":  # T ≥ 2a, so num ≥ 0
+                keep_angle = (
+                    np.zeros(N_IDS, np.int64) if T - a == 0 else _short(_tdiv((moving - accel_angle) * num, T - a))
+                )
+                zero_angle = moving - accel_angle - _short(_tdiv(main_speed * a * 12, 5) >> 8)
+                main_angle = np.where(zero, zero_angle, keep_angle)
             elif name == "post":
                 main_angle = moving - main_angle - accel_angle
             elif name == "pause" and P == 0:
                 break
-            if section_ticks and (name != "pause" or P):
+            if section_ticks:
                 rows.append(value.copy())
                 emit(1, p.number, k)
                 tick += 1

@@ -13,7 +13,8 @@ import os
 import random
 import select
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
+from contextlib import contextmanager
 from dataclasses import dataclass, field
 
 from . import protocol as P
@@ -391,17 +392,27 @@ def client_baud(fd: int) -> int | None:
     return None
 
 
-def serve_pty(bus: SimBus, on_ready: Callable[[str], None], stop: Callable[[], bool]) -> None:
-    """Serve ``bus`` on a new pseudo-terminal until ``stop()``; ``on_ready(path)`` gets the
-    path of the terminal clients open (as a serial port)."""
+@contextmanager
+def raw_pty() -> Iterator[tuple[int, int, str]]:
+    """A new pseudo-terminal, both ends raw: (the master's fd, the slave's fd, the path clients
+    open as a serial port); closed on leaving."""
     import tty
 
     master, slave = os.openpty()
     tty.setraw(slave)
     tty.setraw(master)
-    path = os.ttyname(slave)
-    on_ready(path)
     try:
+        yield master, slave, os.ttyname(slave)
+    finally:
+        os.close(master)
+        os.close(slave)
+
+
+def serve_pty(bus: SimBus, on_ready: Callable[[str], None], stop: Callable[[], bool]) -> None:
+    """Serve ``bus`` on a new pseudo-terminal until ``stop()``; ``on_ready(path)`` gets the
+    path of the terminal clients open (as a serial port)."""
+    with raw_pty() as (master, slave, path):
+        on_ready(path)
         while not stop():
             r, _, _ = select.select([master], [], [], 0.1)
             if not r:
@@ -427,6 +438,3 @@ def serve_pty(bus: SimBus, on_ready: Callable[[str], None], stop: Callable[[], b
                     os.write(master, reply)
                 if f.duplicate and bus.rng.random() < f.duplicate:
                     os.write(master, reply)
-    finally:
-        os.close(master)
-        os.close(slave)

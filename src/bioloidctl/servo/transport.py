@@ -18,6 +18,8 @@ from ..errors import PortError
 from .simulator import Faults, SimBus
 
 DEFAULT_BAUD = 1_000_000
+#: what Enter sends at a controller's console, by name (RoboPlus Terminal: CR LF)
+EOLS = {"crlf": b"\r\n", "cr": b"\r", "lf": b"\n"}
 
 
 class Transport(Protocol):
@@ -35,24 +37,13 @@ class Transport(Protocol):
 def parse_ids(text: str) -> list[int]:
     """``"1-18"``, ``"1,3,5"``, ``"1-6,9"`` → ids."""
     from ..errors import UsageError
+    from ..ranges import int_ranges
 
-    out: list[int] = []
-    for part in [p for p in text.replace(" ", "").split(",") if p]:
-        try:
-            if "-" in part:
-                a, b = part.split("-", 1)
-                lo, hi = int(a), int(b)
-                if lo > hi:
-                    raise ValueError
-                out.extend(range(lo, hi + 1))
-            else:
-                out.append(int(part))
-        except ValueError:
-            raise UsageError(f"{part!r} is not an id or a range a-b", where="--ids") from None
+    out = int_ranges(text, "an id", "--ids")
     for i in out:
         if not 0 <= i <= 253:
             raise UsageError(f"id {i} is outside 0…253", where="--ids")
-    return sorted(set(out))
+    return out
 
 
 class SimTransport:
@@ -202,17 +193,16 @@ class TossTransport:
         if not dev:
             raise UsageError("cm510:DEVICE names the controller's serial port, e.g. cm510:/dev/ttyUSB0", where=spec)
         q = parse_qs(query)
-        eols = {"crlf": b"\r\n", "cr": b"\r", "lf": b"\n"}
         toss = q.get("toss", ["toss"])[-1]
         eol = q.get("eol", ["crlf"])[-1]
         unknown = set(q) - {"toss", "eol"}
-        if unknown or eol not in eols or toss not in ("toss", "t", "ltoss"):
+        if unknown or eol not in EOLS or toss not in ("toss", "t", "ltoss"):
             raise UsageError("cm510:DEVICE?toss=toss|t|ltoss&eol=crlf|cr|lf", where=spec)
         self.name = spec
         self.serial = SerialTransport(dev, self.BAUD)
         self._free_at = 0.0
         self.serial.reset_input()
-        self.serial.write(toss.encode("ascii") + eols[eol])
+        self.serial.write(toss.encode("ascii") + EOLS[eol])
         time.sleep(self.SETTLE_S)
         self.entered = self.serial.read(256, 0.05)  # its answer ("tossmode" on a CM-5), kept, unchecked
         self.serial.reset_input()

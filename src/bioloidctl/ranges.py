@@ -1,0 +1,31 @@
+"""Lists of integers as users type them: ``5``, ``1,3``, ``30-35``, ``1-6,9``."""
+
+from __future__ import annotations
+
+from .errors import UsageError
+
+
+#: no range typed by hand spans more (ids go to 253, pages to 255): beyond, it is not expanded
+MAX_SPAN = 100_000
+
+
+def int_ranges(text: str, what: str, where: str) -> list[int]:
+    """``"1-6, 9"`` → ``[1, 2, 3, 4, 5, 6, 9]``: numbers and ranges A-B (A ≤ B) separated by
+    commas, spaces ignored; sorted, each once. Anything else, or a range over :data:`MAX_SPAN`
+    numbers, is a :class:`UsageError` naming the item (``what``: "an id", "a page")."""
+    out: set[int] = set()
+    for part in [p for p in text.replace(" ", "").split(",") if p]:
+        try:
+            if "-" in part:
+                a, b = part.split("-", 1)
+                lo, hi = int(a), int(b)
+                if lo > hi:
+                    raise ValueError
+                if hi - lo >= MAX_SPAN:
+                    raise UsageError(f"{part!r} spans more than {MAX_SPAN} numbers", where=where)
+                out.update(range(lo, hi + 1))
+            else:
+                out.add(int(part))
+        except ValueError:
+            raise UsageError(f"{part!r} is not {what} or a range A-B", where=where) from None
+    return sorted(out)
