@@ -20,7 +20,8 @@ from .plain import clean, open_input, parse_id_values, parse_list, silence_stdou
 
 F = TypeVar("F", bound=Callable[..., Any])
 
-err_console = Console(stderr=True, highlight=False, soft_wrap=True)
+#: emoji off: a message quoting ":x:" (a passwd line, a file name) is printed as written
+err_console = Console(stderr=True, highlight=False, soft_wrap=True, emoji=False)
 
 
 class Format(str, Enum):
@@ -150,7 +151,7 @@ def default_format() -> Format:
 
 
 def stdout_console() -> Console:
-    return Console(highlight=False, soft_wrap=False, width=200 if not sys.stdout.isatty() else None)
+    return Console(highlight=False, soft_wrap=False, emoji=False, width=200 if not sys.stdout.isatty() else None)
 
 
 def serve_until_stopped(serve: Callable[[Callable[[str], None], Callable[[], bool]], None], banner: str) -> None:

@@ -517,6 +517,11 @@ def convert_cmd(
     exactly (a speed rate's byte, a time off the 8 ms grid, a long name) is said on stderr."""
     from ..motion import image
 
+    if not mtn.is_image_path(out) and out.suffix.lower() != ".mtn":
+        raise UsageError("write OUT.bin (a CM-510 image) or OUT.mtn (RoboPlus text)", where=str(out))
+    from ..fileio import check_writable, write_atomic
+
+    check_writable(out)
     m = mtn.load(path)
     for k, why in m.bad_pages:
         warn(f"page {k} is not a motion ({why}): written as an empty page")
@@ -540,8 +545,6 @@ def convert_cmd(
         if m.offsets is not None:
             lost.append("page 0 (the offsets) is not carried by a text .mtn")
         data, kind = mtn.dumps(m), "text"
-    from ..fileio import write_atomic
-
     write_atomic(out, data)
     for why in lost:
         warn(f"not exact: {why}")

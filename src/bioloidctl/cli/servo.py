@@ -63,16 +63,17 @@ def _bus(ctx: typer.Context) -> Bus:
     c: _Ctx = ctx.obj
     if not c.port:
         raise UsageError("give the port: bioloidctl servo --port /dev/ttyUSB0 … (or --port sim://)")
+    if not c.port.startswith(("sim://", "cm510:")):
+        w = latency_warning(c.port)
+        if w:
+            warn(w)
+    bus = Bus(open_transport(c.port, c.baud), timeout=c.timeout, retries=c.retries)
     if c.port.startswith("cm510:"):
         warn(
             "through the controller in toss mode (57600 bps on the PC side); it stays in toss mode "
             "until reset (MODE button or power)"
         )
-    elif not c.port.startswith("sim://"):
-        w = latency_warning(c.port)
-        if w:
-            warn(w)
-    return Bus(open_transport(c.port, c.baud), timeout=c.timeout, retries=c.retries)
+    return bus
 
 
 def _fmt(ctx: typer.Context, fmt: InfoFormat | None) -> InfoFormat:
