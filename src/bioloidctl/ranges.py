@@ -4,7 +4,6 @@ from __future__ import annotations
 
 from .errors import UsageError
 
-
 #: no range typed by hand spans more (ids go to 253, pages to 255): beyond, it is not expanded
 MAX_SPAN = 100_000
 
