@@ -30,6 +30,13 @@ class ModelError(BioloidError):
     """A robot description (.rbt, limits file) that is malformed or inconsistent."""
 
 
+class LimitsError(ModelError):
+    """A joint-limits file or override that is malformed or unusable (NaN, beyond the servo's
+    range, min > max): a bad command-line value, exit 2, before anything moves."""
+
+    exit_code = 2
+
+
 class RbtParseError(ModelError):
     """An .rbt file that is not well-formed XML or breaks the format."""
 

@@ -7,8 +7,8 @@ import os
 from functools import lru_cache
 from pathlib import Path
 
-from ..errors import ModelError
-from .robot import FrameDef, Mirror, Motor, Name, Part, Robot
+from ..errors import LimitsError, ModelError
+from .robot import FrameDef, Mirror, Motor, Name, Part, Robot, limit_problem
 
 __all__ = [
     "BUILTIN_NAME",
@@ -114,7 +114,7 @@ def load(
 
         robot = rbt.read(path, warn)
     if limits is not None:
-        robot = robot.with_limits(load_limits(limits))
+        robot = robot.with_limits(load_limits(limits), where=str(limits))
     if masses is not None:
         from . import mass
 
@@ -129,25 +129,26 @@ def load_limits(path: str | os.PathLike[str]) -> dict[int, tuple[float, float]]:
     try:
         data = json.loads(Path(path).read_text(encoding="utf-8"))
     except FileNotFoundError:
-        raise ModelError("no such limits file", where=where) from None
+        raise LimitsError("no such limits file", where=where) from None
     except (json.JSONDecodeError, UnicodeDecodeError) as exc:
-        raise ModelError(f"not valid JSON: {exc}", where=where) from None
+        raise LimitsError(f"not valid JSON: {exc}", where=where) from None
     if isinstance(data, dict) and isinstance(data.get("limits"), dict):
         data = data["limits"]
     if not isinstance(data, dict):
-        raise ModelError('expected an object {"id": [min_deg, max_deg], …}', where=where)
+        raise LimitsError('expected an object {"id": [min_deg, max_deg], …}', where=where)
     out: dict[int, tuple[float, float]] = {}
     for key, val in data.items():
         try:
             mid = int(key)
         except ValueError:
-            raise ModelError(f"key {key!r} is not a motor id", where=where) from None
+            raise LimitsError(f"key {key!r} is not a motor id", where=where) from None
         if isinstance(val, dict):
             val = [val.get("min_deg"), val.get("max_deg")]
-        if not (isinstance(val, list) and len(val) == 2 and all(isinstance(v, (int, float)) for v in val)):
-            raise ModelError(f"id {mid}: expected [min_deg, max_deg], got {val!r}", where=where)
+        if not (isinstance(val, list) and len(val) == 2 and all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in val)):
+            raise LimitsError(f"id {mid}: expected [min_deg, max_deg], got {val!r}", where=where)
         lo, hi = float(val[0]), float(val[1])
-        if lo > hi:
-            raise ModelError(f"id {mid}: min {lo} > max {hi}", where=where)
+        why = limit_problem(lo, hi)
+        if why:
+            raise LimitsError(f"id {mid}: {why}", where=where)
         out[mid] = (lo, hi)
     return out

@@ -8,13 +8,14 @@ from __future__ import annotations
 
 import dataclasses
 import functools
+import math
 from collections.abc import Callable, Iterator
 from dataclasses import dataclass, field
 
 import numpy as np
 
 from ..ax12 import DEG_PER_UNIT, POSITION_CENTER, POSITION_MAX, POSITION_MIN
-from ..errors import ModelError
+from ..errors import LimitsError, ModelError
 
 IDENTITY_3X4: tuple[float, ...] = (1.0, 0.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0, 1.0, 0.0)
 
@@ -114,6 +115,23 @@ class Mirror:
         return list(zip(self.right, self.left))
 
 
+SERVO_RANGE_DEG = 150.0
+"""The AX-12's position range either side of centre (300° in all)."""
+
+
+def limit_problem(lo: float, hi: float) -> str | None:
+    """Why ``[lo, hi]`` (degrees) is not a usable joint limit, or ``None``: both finite, within
+    the AX-12's ±150° and ``lo <= hi``."""
+    for v in (lo, hi):
+        if not math.isfinite(v):
+            return f"limit {v} is not a finite number"
+        if not -SERVO_RANGE_DEG <= v <= SERVO_RANGE_DEG:
+            return f"limit {v:g}° is outside the AX-12 range ±{SERVO_RANGE_DEG:g}°"
+    if lo > hi:
+        return f"min {lo:g} > max {hi:g}"
+    return None
+
+
 @dataclass(frozen=True)
 class Robot:
     """A robot description: the ``<General>`` section, the part tree and extensions."""
@@ -176,12 +194,18 @@ class Robot:
         parts = tuple(visit(p) for p in self.parts)
         return dataclasses.replace(self, parts=parts)
 
-    def with_limits(self, limits: dict[int, tuple[float, float]]) -> Robot:
-        """A copy with the limits of the given motor ids replaced (degrees)."""
+    def with_limits(self, limits: dict[int, tuple[float, float]], where: str | None = None) -> Robot:
+        """A copy with the limits of the given motor ids replaced (degrees). Each pair must be
+        finite, within the AX-12's range and ordered (:func:`limit_problem`), or
+        :class:`LimitsError` is raised: a limit that cannot be compared (NaN) would switch every
+        guard that uses it off."""
         known = set(self.motor_ids)
-        for mid in limits:
+        for mid, pair in limits.items():
             if mid not in known:
-                raise ModelError(f"limits given for id {mid}, which is not a motor of {self.name!r}")
+                raise LimitsError(f"limits given for id {mid}, which is not a motor of {self.name!r}", where=where)
+            why = limit_problem(*pair)
+            if why:
+                raise LimitsError(f"id {mid}: {why}", where=where)
         motors = tuple(
             Motor(m.id, m.model, m.init, m.axis, *limits[m.id], line=m.line) if m.id in limits else m
             for m in self.motors
