@@ -2,8 +2,6 @@
 
 from __future__ import annotations
 
-import json
-
 import pytest
 
 from conftest import data_file
@@ -81,7 +79,7 @@ def test_bad_limits_are_refused_everywhere(cli, tmp_path, command, bad):
     mtn = data_file(MTN)
     (tmp_path / "copy.mtn").write_bytes(mtn.read_bytes())
     lim = tmp_path / "l.json"
-    lim.write_text('{"15": %s}' % bad)
+    lim.write_text(f'{{"15": {bad}}}')
     args = [a.format(mtn=mtn, tmp=tmp_path) for a in LIMITS_ARGS[command]]
     argv = command.split()
     if argv[0] == "servo":
@@ -92,3 +90,131 @@ def test_bad_limits_are_refused_everywhere(cli, tmp_path, command, bad):
     one_line(r)
     assert sorted(p.name for p in tmp_path.iterdir()) == ["copy.mtn", "l.json"]  # nothing written
     assert (tmp_path / "copy.mtn").read_bytes() == mtn.read_bytes()
+
+
+@pytest.mark.parametrize("host", ["192.0.2.1", "2001:db8::1"])
+def test_view_on_an_address_this_machine_lacks_exits_at_once(cli, host):
+    """Every bind error was taken for "port in use" and the next port tried without end (the
+    command hung with no output). Reserved documentation addresses only: no resolver."""
+    pytest.importorskip("viser")
+    r = cli("view", "--seconds", "1", "--host", host)
+    assert r.code == 2 and "--host" in r.err and "not an address of this machine" in r.err
+    assert r.out == ""
+    one_line(r)
+
+
+def test_view_after_ctrl_c_prints_only_the_url():
+    """viser's "(viser) Server stopped" came on stdout after Ctrl-C, where only the URL may go."""
+    import signal
+    import subprocess
+    import sys
+
+    pytest.importorskip("viser")
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "bioloidctl", "view", "--http-port", "0", "--seconds", "60"],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
+    url = proc.stdout.readline()
+    assert url.startswith("http://localhost:")
+    proc.send_signal(signal.SIGINT)
+    out, err = proc.communicate(timeout=30)
+    assert out == "" and proc.returncode in (0, 130), (out, err)
+    assert "Server stopped" in err
+
+
+#: a heavy library's import → a command that imports it ({tmp}: scratch folder)
+HEAVY = {
+    "mujoco": ["sim", "pose", "--pose", "init"],
+    "dask": ["workspace", "--chain", "r_leg", "-n", "2000", "--engine", "dask", "-o", "{tmp}/w"],
+    "cascadio": ["convert", "{cad}", "-o", "{tmp}/x.glb", "--no-cache"],
+    "viser": ["view", "--seconds", "1", "--http-port", "0"],
+    "matplotlib": ["walk", "--steps", "2", "-o", "{tmp}/walk"],
+}
+
+
+def _fake_package(root, name: str, body: str) -> None:
+    pkg = root / name
+    pkg.mkdir()
+    (pkg / "__init__.py").write_text(body)
+
+
+@pytest.mark.parametrize("library", sorted(HEAVY))
+def test_an_interrupt_inside_a_native_import_is_an_interrupt(cli, tmp_path, library):
+    """pybind11 modules (MuJoCo's) turn a Ctrl-C during their initialisation into
+    ImportError("initialization failed"): that was reported as a missing package, exit 2. Here each
+    heavy library is replaced by one that does exactly that; every command that imports one
+    must say "interrupted" and exit 130, and write nothing."""
+    import os
+    import subprocess
+    import sys
+
+    args = HEAVY[library]
+    fake = tmp_path / "fake"
+    fake.mkdir()
+    body = (
+        "try:\n    raise KeyboardInterrupt\n"
+        "except KeyboardInterrupt as e:\n    raise ImportError('initialization failed') from e\n"
+    )
+    _fake_package(fake, library, body)
+    out_dir = tmp_path / "out"
+    out_dir.mkdir()
+    cad = tmp_path / "part.igs"
+    cad.write_bytes(b"not read: the import comes first")
+    argv = [a.format(tmp=out_dir, cad=cad) for a in args]
+    env = dict(os.environ, PYTHONPATH=os.pathsep.join([str(fake), *sys.path]), NO_COLOR="1")
+    p = subprocess.run([sys.executable, "-m", "bioloidctl", *argv], capture_output=True, text=True, env=env, timeout=120)
+    lines = p.stderr.strip().splitlines()
+    assert p.returncode == 130 and len(lines) == 1 and lines[0].startswith("interrupted"), (p.returncode, p.stderr)
+    assert list(out_dir.iterdir()) == []
+
+
+def test_require_tells_a_missing_package_from_an_interrupt(tmp_path, monkeypatch):
+    from bioloidctl.errors import MissingDependencyError
+    from bioloidctl.optional import require
+
+    with pytest.raises(MissingDependencyError, match="pip install nothing"):
+        require("bioloidctl_no_such_module", "needs it: pip install nothing")
+    _fake_package(tmp_path, "wrapped_interrupt", "raise ImportError('initialization failed') from KeyboardInterrupt()")
+    monkeypatch.syspath_prepend(str(tmp_path))
+    with pytest.raises(KeyboardInterrupt):
+        require("wrapped_interrupt", "never said")
+
+
+@pytest.mark.parametrize(
+    "args",
+    [
+        ["servo", "--port", "sim://", "set-baud", "0", "--ids", "1-18", "--yes"],
+        ["servo", "--port", "sim://", "--baud", "0", "scan"],
+        ["servo", "--port", "sim://", "scan", "--bauds", "0"],
+        ["servo", "emulate", "--baud", "-5"],
+        ["view", "--baud", "0", "--seconds", "1", "--port", "sim://"],
+        ["walk", "--steps", "2", "--port", "sim://", "--baud", "0"],
+        ["motion", "capture", "{tmp}/new.mtn", "--page", "1", "--port", "sim://", "--baud", "0"],
+        ["motion", "play", "{tmp}/new.mtn", "--page", "1", "--port", "sim://", "--baud", "0"],
+    ],
+)
+def test_a_zero_baud_is_a_usage_error(cli, tmp_path, args):
+    """set-baud 0 divided by zero (exit 70); view and motion capture did not check --baud."""
+    r = cli(*[a.format(tmp=tmp_path) for a in args])
+    assert r.code == 2 and "is not a baud rate" in r.err, (r.code, r.err)
+    one_line(r)
+    assert list(tmp_path.iterdir()) == []
+
+
+@pytest.mark.parametrize("name", ["garbage.stp", "garbage.igs", "words.igs", "empty.step"])
+def test_a_cad_file_opencascade_cannot_read_is_one_line(cli, tmp_path, name):
+    """IndexError (exit 70) on a file OpenCASCADE cannot read, and its "Failed to read STEP data"
+    line leaked to stderr: now one line naming the file and what OpenCASCADE said."""
+    pytest.importorskip("cascadio")
+    import random
+
+    f = tmp_path / name
+    f.write_bytes(
+        b"" if name.startswith("empty") else b"hello\n" if name.startswith("words") else random.Random(1).randbytes(3000)
+    )
+    r = cli("convert", str(f), "-o", str(tmp_path / "x.glb"), "--no-cache")
+    assert r.code == 1 and name in r.err and "not a readable" in r.err, (r.code, r.err)
+    one_line(r)
+    assert not (tmp_path / "x.glb").exists()

@@ -6,7 +6,7 @@ from __future__ import annotations
 from collections.abc import Callable, Iterator
 from typing import Any
 
-from .errors import BioloidError, MissingDependencyError
+from .errors import BioloidError
 
 #: how long a Dask scheduler has to answer the handshake (BIOLOIDCTL_DASK_CONNECT_S overrides)
 CONNECT_S = 15.0
@@ -63,12 +63,13 @@ def dask_mapper(scheduler: str | None, workers: int = 2):
     :func:`~bioloidctl.kinematics.workspace.sweep`) running on Dask:
     the cluster at ``scheduler`` (``tcp://host:8786``), or a local cluster when ``None``.
     Results come back in plan order, so the numbers equal the local engine's."""
-    try:
-        from dask.distributed import Client, LocalCluster
-    except ImportError:
-        raise MissingDependencyError(
-            "the dask engine needs dask.distributed: pip install 'bioloidctl[dask]' (or 'dask[distributed]')"
-        ) from None
+    from .optional import require
+
+    distributed = require(
+        "dask.distributed",
+        "the dask engine needs dask.distributed: pip install 'bioloidctl[dask]' (or 'dask[distributed]')",
+    )
+    Client, LocalCluster = distributed.Client, distributed.LocalCluster
     import logging
 
     # distributed logs its own shutdown races (a comm closed while a batch was in flight) as

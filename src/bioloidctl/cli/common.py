@@ -16,6 +16,7 @@ import typer
 from rich.console import Console
 
 from ..errors import BioloidError, InputError, UsageError
+from ..optional import interrupted
 from .plain import clean, open_input, parse_id_values, parse_list, silence_stdout  # noqa: F401  (re-exported)
 
 F = TypeVar("F", bound=Callable[..., Any])
@@ -63,6 +64,9 @@ def handle_errors(fn: F) -> F:
             err_console.print(f"error: {where}{': ' if where else ''}{exc.strerror or exc}", markup=False)
             raise typer.Exit(1) from None
         except Exception as exc:  # a bug, not bad input: still one line, unless debugging
+            if interrupted(exc):  # a Ctrl-C that a native module wrapped (pybind11's ImportError)
+                err_console.print("interrupted", markup=False)
+                raise typer.Exit(130) from None
             if os.environ.get("BIOLOIDCTL_DEBUG"):
                 raise
             err_console.print(

@@ -435,6 +435,10 @@ def main() -> None:
         _interrupted()
     except Exception as exc:
         from ..errors import BioloidError
+        from ..optional import interrupted
+
+        if interrupted(exc):  # a Ctrl-C that a native module wrapped (pybind11's ImportError)
+            _interrupted()
 
         if isinstance(exc, BioloidError):
             sys.stderr.write(f"error: {exc}\n")

@@ -309,7 +309,7 @@ def play_cmd(
     path: Path = FileArg,
     page: int = typer.Option(..., "--page", "-p", help="Page number (1-based)."),
     port: Optional[str] = typer.Option(None, "--port", "-P", help="Serial port, pyserial URL, or sim://."),
-    baud: int = typer.Option(1_000_000, "--baud", "-b", help="Baud rate."),
+    baud: int = opt.baud_option(),
     follow: bool = typer.Option(True, "--follow/--no-follow", help="Play the pages linked by next (once each)."),
     dry_run: bool = typer.Option(
         False, "--dry-run", help="Print the schedule (JSON Lines), send nothing, do not wait."
@@ -690,7 +690,7 @@ def capture_cmd(
     page: int = typer.Option(..., "--page", "-p", help="Page to capture into."),
     step: Optional[int] = typer.Option(None, "--step", help="Replace this step (default: append)."),
     port: str = typer.Option(..., "--port", "-P", help="Serial port or sim://."),
-    baud: int = typer.Option(1_000_000, "--baud", "-b", help="Baud rate."),
+    baud: int = opt.baud_option(),
     relax: bool = typer.Option(False, "--relax", help="Turn the torque off first so the robot can be posed by hand."),
     every: Optional[float] = typer.Option(None, "--every", help="Capture every S seconds instead of on Enter."),
     count: int = typer.Option(1, "--count", "-n", help="Steps to capture."),

@@ -42,6 +42,22 @@ JobsOpt = typer.Option(
     "1: this process only). Same output, same order.",
 )
 
+
+def _check_baud(value: int | None) -> int | None:
+    from ..servo.control_table import bps_problem
+
+    why = None if value is None else bps_problem(value)
+    if why:
+        raise typer.BadParameter(why)
+    return value
+
+
+def baud_option(default: int = 1_000_000, help: str = "Baud rate.") -> typer.models.OptionInfo:
+    """``--baud``/``-b``: the one declaration every command's baud option uses (checked when
+    parsed: 0 or a negative rate is a usage error, not a port that never answers)."""
+    return typer.Option(default, "--baud", "-b", help=help, callback=_check_baud)
+
+
 InputOpt = typer.Option(
     None, "--input", "-i", help='Batch of poses, JSON Lines ({"angles_deg": {...}} or {"positions": {...}}); - = stdin.'
 )

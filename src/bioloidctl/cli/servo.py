@@ -14,7 +14,7 @@ from ..errors import UsageError
 from ..model import pose as posemod
 from ..servo import protocol as P
 from ..servo.bus import DEFAULT_TIMEOUT_S, Bus
-from ..servo.control_table import AX12, load_to_percent, register, speed_to_rpm, voltage_to_volts
+from ..servo.control_table import AX12, bps_problem, load_to_percent, register, speed_to_rpm, voltage_to_volts
 from ..servo.pose import DEFAULT_MOVE_S, checked_goals, safe_move
 from ..servo.simulator import Faults, SimBus, serve_pty
 from ..servo.transport import DEFAULT_BAUD, latency_warning, open_transport, parse_ids
@@ -43,7 +43,7 @@ def _servo(
     port: Optional[str] = typer.Option(
         None, "--port", "-P", help="Serial port or pyserial URL (/dev/ttyUSB0, COM3, loop://), or sim:// (simulator)."
     ),
-    baud: int = typer.Option(DEFAULT_BAUD, "--baud", "-b", help="Baud rate."),
+    baud: int = opt.baud_option(DEFAULT_BAUD),
     timeout_ms: float = typer.Option(DEFAULT_TIMEOUT_S * 1000, "--timeout-ms", help="Status reply timeout."),
     retries: int = typer.Option(2, "--retries", help="Retries after a timeout or a corrupted reply."),
     fmt: InfoFormat = typer.Option(InfoFormat.table, "--format", help="Output format."),
@@ -457,8 +457,9 @@ def _bauds(text: str) -> list[int]:
             v = int(b.strip())
         except ValueError:
             raise UsageError(f"{b!r} is not a baud rate", where="--bauds") from None
-        if not 1200 <= v <= 4_500_000:
-            raise UsageError(f"{v} is not a baud rate a servo bus runs at", where="--bauds")
+        why = bps_problem(v)
+        if why:
+            raise UsageError(why, where="--bauds")
         out.append(v)
     return out
 
@@ -688,9 +689,7 @@ def plot_cmd(
 @handle_errors
 def emulate_cmd(
     ids: str = typer.Option("1-18", "--ids", "-i", help="Ids of the simulated servos."),
-    baud: int = typer.Option(
-        DEFAULT_BAUD, "--baud", "-b", help="The servos' baud rate: a client that sets another speed gets no reply."
-    ),
+    baud: int = opt.baud_option(DEFAULT_BAUD, "The servos' baud rate: a client that sets another speed gets no reply."),
     return_delay_us: Optional[float] = typer.Option(
         None, "--return-delay-us", help="Reply delay (default: each servo's Return Delay Time register, 500 µs)."
     ),

@@ -24,7 +24,7 @@ def view_command(
     port: Optional[str] = typer.Option(
         None, "--port", "-P", help="Servos to drive or read: a serial port, or sim:// (the simulator)."
     ),
-    baud: int = typer.Option(1_000_000, "--baud", "-b", help="Baud rate of --port."),
+    baud: int = opt.baud_option(help="Baud rate of --port."),
     host: str = typer.Option("127.0.0.1", "--host", help="Address to serve on (0.0.0.0: every interface)."),
     http_port: int = typer.Option(8080, "--http-port", help="HTTP port (the next free one if taken)."),
     seconds: Optional[float] = typer.Option(

@@ -55,7 +55,7 @@ def walk_command(
     port: Optional[str] = typer.Option(
         None, "--port", "-P", help="Play the walk on the servos (serial port or sim://)."
     ),
-    baud: int = typer.Option(1_000_000, "--baud", "-b", help="Baud rate."),
+    baud: int = opt.baud_option(),
     torque_on: bool = typer.Option(False, "--torque-on", help="--port: turn the torque on where it is off."),
     model: Optional[Path] = opt.ModelOpt,
     limits: Optional[Path] = opt.LimitsOpt,

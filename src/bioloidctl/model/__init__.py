@@ -7,7 +7,7 @@ import os
 from functools import lru_cache
 from pathlib import Path
 
-from ..errors import LimitsError, ModelError
+from ..errors import LimitsError
 from .robot import FrameDef, Mirror, Motor, Name, Part, Robot, limit_problem
 
 __all__ = [
@@ -144,7 +144,11 @@ def load_limits(path: str | os.PathLike[str]) -> dict[int, tuple[float, float]]:
             raise LimitsError(f"key {key!r} is not a motor id", where=where) from None
         if isinstance(val, dict):
             val = [val.get("min_deg"), val.get("max_deg")]
-        if not (isinstance(val, list) and len(val) == 2 and all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in val)):
+        if not (
+            isinstance(val, list)
+            and len(val) == 2
+            and all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in val)
+        ):
             raise LimitsError(f"id {mid}: expected [min_deg, max_deg], got {val!r}", where=where)
         lo, hi = float(val[0]), float(val[1])
         why = limit_problem(lo, hi)

@@ -51,13 +51,11 @@ def feet_plot(
     """Foot heights above the support sole, and support polygons at a few instants; with ``bal``
     (a :class:`~bioloidctl.kinematics.balance.TrajectoryBalance`), a third panel: the CoM's
     ground projection and the ZMP over every sample's support polygon, and the margins."""
-    try:
-        import matplotlib
+    from ..optional import require
 
-        matplotlib.use("Agg")
-        import matplotlib.pyplot as plt
-    except ImportError:
-        raise BioloidError("plots need matplotlib: pip install matplotlib") from None
+    matplotlib = require("matplotlib", "plots need matplotlib: pip install matplotlib", error=BioloidError)
+    matplotlib.use("Agg")
+    plt = require("matplotlib.pyplot", "plots need matplotlib: pip install matplotlib", error=BioloidError)
     support, C, names = ground_frame(in_r, in_l)
     if bal is None:
         fig, (a1, a2) = plt.subplots(1, 2, figsize=(11, 4.2), dpi=100)

@@ -57,31 +57,42 @@ NATIVE_MESSAGES: list[str] = []
 
 
 @contextlib.contextmanager
-def quiet_stdout():
-    """Keep the process's file descriptor 1 (C-level prints: OpenCASCADE's) off stdout while
-    inside; what was printed is kept in :data:`NATIVE_MESSAGES`."""
+def quiet_native():
+    """Keep the process's file descriptors 1 and 2 (C-level prints: OpenCASCADE's chatter and its
+    "Error: …" lines) off the terminal while inside; what was printed is kept in
+    :data:`NATIVE_MESSAGES`. Python's ``sys.stderr`` keeps writing to the real stderr meanwhile
+    (a progress bar redrawn from another thread is not a native message)."""
     import sys
     import tempfile
 
-    try:
-        sys.stdout.flush()
-        fd = sys.stdout.fileno()
-    except (AttributeError, OSError, ValueError):
-        yield
-        return
-    saved = os.dup(fd)
+    streams = []
+    for name in ("stdout", "stderr"):
+        stream = getattr(sys, name)
+        try:
+            stream.flush()
+            streams.append((name, stream, stream.fileno()))
+        except (AttributeError, OSError, ValueError):
+            pass
     sink = tempfile.TemporaryFile()
+    saved = [(name, stream, fd, os.dup(fd)) for name, stream, fd in streams]
     try:
-        os.dup2(sink.fileno(), fd)  # OpenCASCADE's chatter is neither data nor a message
+        for name, _stream, fd, keep in saved:
+            if name == "stderr":  # Python-level writes to stderr still reach the terminal
+                setattr(sys, name, os.fdopen(os.dup(keep), "w", buffering=1, encoding="utf-8", errors="replace"))
+            os.dup2(sink.fileno(), fd)
         yield
     finally:
-        _flush_c_stdio()  # what the C library buffered goes to the redirected descriptor too
-        try:
-            sys.stdout.flush()
-        except (OSError, ValueError):
-            pass
-        os.dup2(saved, fd)
-        os.close(saved)
+        _flush_c_stdio()  # what the C library buffered goes to the redirected descriptors too
+        for name, stream, fd, keep in saved:
+            try:
+                getattr(sys, name).flush()
+            except (OSError, ValueError):
+                pass
+            if getattr(sys, name) is not stream:
+                getattr(sys, name).close()
+                setattr(sys, name, stream)
+            os.dup2(keep, fd)
+            os.close(keep)
         try:
             sink.seek(0)
             text = sink.read(1 << 20).decode("utf-8", errors="replace")
@@ -188,10 +199,11 @@ def _to_mesh(scene_or_mesh, source: str, scale: float) -> Mesh:
 
 
 def _load_cad(data: bytes, ext: str, tol_mm: float, source: str) -> Mesh:
-    try:
-        import cascadio
-    except ImportError:
-        raise PartError("IGES and STEP parts need cascadio: pip install cascadio", where=source) from None
+    from ..optional import require
+
+    cascadio = require(
+        "cascadio", "IGES and STEP parts need cascadio: pip install cascadio", where=source, error=PartError
+    )
     import trimesh
 
     iges = ext in (".igs", ".iges")
@@ -199,12 +211,22 @@ def _load_cad(data: bytes, ext: str, tol_mm: float, source: str) -> Mesh:
     # the tolerance is in the units OpenCASCADE meshes in: the IGES file's own, millimetres for
     # STEP (OpenCASCADE reads STEP in mm; only the GLB it writes is in metres)
     tol_file = tol_mm / unit if iges else tol_mm
-    with quiet_stdout():
+    before = len(NATIVE_MESSAGES)
+    with quiet_native():
         try:
             glb = cascadio.load(data, file_type="iges" if iges else "step", tol_linear=tol_file)
         except Exception as exc:  # OpenCASCADE reports failures as plain exceptions
             raise PartError(f"OpenCASCADE could not read it: {exc}", where=source) from None
-    scene = trimesh.load(io.BytesIO(glb), file_type="glb")
+    if not glb:  # cascadio returns nothing (and prints "Error: …") for a file it cannot read
+        said = [m.removeprefix("Error: ") for m in NATIVE_MESSAGES[before:] if m.startswith("Error")]
+        del NATIVE_MESSAGES[before:]
+        what = "IGES" if iges else "STEP"
+        why = re.sub(r'\s*"?/proc/self/fd/\d+"?', "", said[-1]) if said else "it returned no shapes"
+        raise PartError(f"not a readable {what} file: OpenCASCADE: {why}", where=source)
+    try:
+        scene = trimesh.load(io.BytesIO(glb), file_type="glb")
+    except Exception as exc:  # the GLB cascadio wrote does not load
+        raise PartError(f"OpenCASCADE's mesh of it does not load: {exc}", where=source) from None
     return _to_mesh(scene, source, unit)
 
 

@@ -125,5 +125,20 @@ def baud_to_bps(value: int) -> float:
     return 2_000_000 / (value + 1)
 
 
+#: the serial rates a servo bus or a controller link can run at (a USB adapter's range)
+BPS_RANGE = (1200, 4_500_000)
+
+
+def bps_problem(bps: float) -> str | None:
+    """Why ``bps`` is not a baud rate a bus runs at, or ``None``."""
+    lo, hi = BPS_RANGE
+    if not lo <= bps <= hi:
+        return f"{bps} is not a baud rate a servo bus runs at ({lo}…{hi} bps)"
+    return None
+
+
 def bps_to_baud(bps: float) -> int:
+    why = bps_problem(bps)
+    if why:
+        raise UsageError(why)
     return max(0, min(254, round(2_000_000 / bps - 1)))

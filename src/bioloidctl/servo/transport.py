@@ -15,6 +15,7 @@ from typing import Protocol
 from urllib.parse import parse_qs, urlparse
 
 from ..errors import PortError
+from ..optional import interrupted
 from .simulator import Faults, SimBus
 
 DEFAULT_BAUD = 1_000_000
@@ -114,7 +115,9 @@ class SerialTransport:
     def __init__(self, port: str, baud: int = DEFAULT_BAUD) -> None:
         try:
             import serial
-        except ImportError:
+        except ImportError as exc:
+            if interrupted(exc):
+                raise KeyboardInterrupt from None
             raise PortError("pyserial is needed for serial ports: pip install pyserial", where=port) from None
         self.name = port
         try:

@@ -7,8 +7,6 @@ trajectory on it and measures what the physics did (:class:`~bioloidctl.sim.run.
 
 from __future__ import annotations
 
-from ..errors import MissingDependencyError
-
 #: MuJoCo's warnings of this process ("Nan, Inf or huge value in QACC …"): kept here instead of
 #: MuJoCo's default, which prints them and appends them to MUJOCO_LOG.TXT in the current folder
 WARNINGS: list[str] = []
@@ -20,12 +18,9 @@ def _keep_warning(message) -> None:
 
 def require_mujoco():
     """The ``mujoco`` module, or a one-line error naming the extra to install."""
-    try:
-        import mujoco
-    except ImportError:
-        raise MissingDependencyError(
-            "simulation needs MuJoCo: pip install 'bioloidctl[sim]' (or pip install mujoco)"
-        ) from None
+    from ..optional import require
+
+    mujoco = require("mujoco", "simulation needs MuJoCo: pip install 'bioloidctl[sim]' (or pip install mujoco)")
     if hasattr(mujoco, "set_mju_user_warning") and mujoco.get_mju_user_warning() is not _keep_warning:
         mujoco.set_mju_user_warning(_keep_warning)  # no MUJOCO_LOG.TXT in the user's folder
     return mujoco

@@ -12,7 +12,7 @@ from typing import Any
 import numpy as np
 
 from ..ax12 import deg_from_position, position_from_deg
-from ..errors import BioloidError
+from ..errors import BioloidError, UsageError
 from ..kinematics.transforms import invert
 from ..scene.compose import Scene, compose, posed_world, skeleton_segments
 from .session import MotionEditor, PoseSession, ServoLink
@@ -691,6 +691,35 @@ class ViewerApp:
                 self.say(f"error: {exc}")
 
 
+def check_host(host: str) -> None:
+    """Raise :class:`UsageError` (``--host``) unless this machine can serve on ``host``: it must
+    resolve, and a socket must bind to it (on any free port)."""
+    import errno
+    import socket
+
+    try:
+        infos = socket.getaddrinfo(host, 0, type=socket.SOCK_STREAM)
+    except (socket.gaierror, UnicodeError) as exc:
+        raise UsageError(
+            f"{host!r} is not an address or a name this machine resolves ({exc})", where="--host"
+        ) from None
+    problems = []
+    for family, kind, proto, _name, addr in infos:
+        try:
+            with socket.socket(family, kind, proto) as s:
+                s.bind(addr)
+            return
+        except OSError as exc:
+            if exc.errno == errno.EADDRNOTAVAIL:
+                problems.append(f"{addr[0]} is not an address of this machine")
+            else:
+                problems.append(f"{addr[0]}: {exc.strerror or exc}")
+    raise UsageError(
+        f"cannot serve on {host}: {'; '.join(dict.fromkeys(problems))} (use 127.0.0.1, or 0.0.0.0 for every interface)",
+        where="--host",
+    )
+
+
 def serve(
     session: PoseSession,
     host: str = "127.0.0.1",
@@ -702,12 +731,21 @@ def serve(
     notes: list[str] | None = None,
     open_bus=None,
 ):
-    """Start the server (returns ``(server, app)``; the caller keeps the process alive)."""
+    """Start the server (returns ``(server, app)``; the caller keeps the process alive).
+
+    ``host`` is checked first (:func:`check_host`): viser takes every bind error for a port in
+    use and tries the next one without end."""
     import contextlib
     import io
+    import sys
 
+    import rich
     import viser
 
+    check_host(host)
+    # viser reports through rich's global console ("Server stopped", from its own thread, at
+    # any time): none of it is data, so that console writes to stderr in this process
+    rich.get_console().file = sys.stderr
     with contextlib.redirect_stdout(io.StringIO()):  # viser's banner is not data
         server = viser.ViserServer(host=host, port=http_port, verbose=False)
     server.gui.configure_theme(control_width="large", show_logo=False)
