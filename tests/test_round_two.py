@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import json
+
 import pytest
 
 from conftest import data_file
@@ -164,7 +166,9 @@ def test_an_interrupt_inside_a_native_import_is_an_interrupt(cli, tmp_path, libr
     cad.write_bytes(b"not read: the import comes first")
     argv = [a.format(tmp=out_dir, cad=cad) for a in args]
     env = dict(os.environ, PYTHONPATH=os.pathsep.join([str(fake), *sys.path]), NO_COLOR="1")
-    p = subprocess.run([sys.executable, "-m", "bioloidctl", *argv], capture_output=True, text=True, env=env, timeout=120)
+    p = subprocess.run(
+        [sys.executable, "-m", "bioloidctl", *argv], capture_output=True, text=True, env=env, timeout=120
+    )
     lines = p.stderr.strip().splitlines()
     assert p.returncode == 130 and len(lines) == 1 and lines[0].startswith("interrupted"), (p.returncode, p.stderr)
     assert list(out_dir.iterdir()) == []
@@ -212,9 +216,73 @@ def test_a_cad_file_opencascade_cannot_read_is_one_line(cli, tmp_path, name):
 
     f = tmp_path / name
     f.write_bytes(
-        b"" if name.startswith("empty") else b"hello\n" if name.startswith("words") else random.Random(1).randbytes(3000)
+        b""
+        if name.startswith("empty")
+        else b"hello\n"
+        if name.startswith("words")
+        else random.Random(1).randbytes(3000)
     )
     r = cli("convert", str(f), "-o", str(tmp_path / "x.glb"), "--no-cache")
     assert r.code == 1 and name in r.err and "not a readable" in r.err, (r.code, r.err)
     one_line(r)
     assert not (tmp_path / "x.glb").exists()
+
+
+@pytest.mark.parametrize(
+    ("args", "what"),
+    [
+        (["walk", "--steps", "2", "-o", ""], "-o: an empty path"),
+        (["walk", "--steps", "2", "--out="], "--out: an empty path"),
+        (["motion", "validate", "{mtn}", "--limits", ""], "--limits: an empty path"),
+        (["com", "--angles", "1=1e9"], "not a joint angle"),
+        (["fk", "--angles", "1=1e9"], "not a joint angle"),
+        (["fk", "--angles", "1=-361"], "not a joint angle"),
+        (["servo", "--port", "sim://?bogus=1", "doctor"], "unknown setting 'bogus'"),
+        (["servo", "--port", "sim://extra", "scan"], "unexpected 'extra'"),
+        (["servo", "--port", "sim://", "doctor", "--ids", ""], "lists nothing"),
+        (["servo", "--port", "sim://", "scan", "--ids", " , "], "lists nothing"),
+        (["sim", "motion", "{mtn}", "--page", "31", "--all-pages"], "not both"),
+        (["sim", "motion", "{mtn}", "--page", "31", "--scheduler", "tcp://127.0.0.1:1"], "--engine dask"),
+        (
+            ["motion", "capture", "{mtn}", "--page", "1", "--port", "sim://", "-o", "/dev/full", "--every", "0.05"],
+            "/dev/full",
+        ),
+    ],
+)
+def test_wrong_successes_are_refused_before_work(cli, tmp_path, args, what):
+    """Each of these succeeded: -o '' wrote a walk report into the current folder, 1e9° was a
+    warning on the command line while --input refused it, an unknown sim:// setting or an empty
+    id list did nothing, --all-pages dropped --page, a scheduler without --engine dask ran
+    locally, and capture found /dev/full unwritable only after the robot had been posed."""
+    mtn = data_file(MTN)
+    r = cli(*[a.format(mtn=mtn) for a in args], cwd=tmp_path)
+    assert r.code in (1, 2) and what in r.err, (r.code, r.err)
+    assert "captured" not in r.err and r.out == ""
+    one_line(r)
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_sim_motion_on_a_dead_scheduler_says_so(cli):
+    """--engine dask with one page ran locally and never tried the scheduler it was given."""
+    pytest.importorskip("mujoco")
+    pytest.importorskip("distributed")
+    r = cli(
+        "sim", "motion", str(data_file(MTN)), "--page", "31", "--engine", "dask", "--scheduler", "tcp://127.0.0.1:1"
+    )
+    assert r.code == 1 and "tcp://127.0.0.1:1" in r.err and "no Dask scheduler" in r.err, r.err
+    one_line(r)
+
+
+def test_capture_starts_a_new_file(cli, tmp_path):
+    """`motion capture new.mtn` said "no such file": teaching starts a file (text or image)."""
+    from bioloidctl.motion import mtn
+
+    for name in ("new.mtn", "new.bin"):
+        f = tmp_path / name
+        r = cli("motion", "capture", str(f), "--page", "3", "--port", "sim://", "--every", "0.05", "-n", "2")
+        assert r.code == 0, r.err
+        assert "new motion file" in r.err and json.loads(r.out)["steps"] == 2
+        m = mtn.load(f)
+        assert [p.number for p in m.pages if not p.empty] == [3] and len(m.page(3).steps) == 2
+        assert m.kind == ("cm510" if name.endswith(".bin") else "text") and not m.normalised
+        assert not (tmp_path / (name + ".bak")).exists()

@@ -11,7 +11,8 @@ MAX_SPAN = 100_000
 def int_ranges(text: str, what: str, where: str) -> list[int]:
     """``"1-6, 9"`` → ``[1, 2, 3, 4, 5, 6, 9]``: numbers and ranges A-B (A ≤ B) separated by
     commas, spaces ignored; sorted, each once. Anything else, or a range over :data:`MAX_SPAN`
-    numbers, is a :class:`UsageError` naming the item (``what``: "an id", "a page")."""
+    numbers, is a :class:`UsageError` naming the item (``what``: "an id", "a page"); so is a
+    list with nothing in it (``--ids ''`` would otherwise select nothing and succeed)."""
     out: set[int] = set()
     for part in [p for p in text.replace(" ", "").split(",") if p]:
         try:
@@ -27,4 +28,6 @@ def int_ranges(text: str, what: str, where: str) -> list[int]:
                 out.add(int(part))
         except ValueError:
             raise UsageError(f"{part!r} is not {what} or a range A-B", where=where) from None
+    if not out:
+        raise UsageError(f"{text!r} lists nothing: give {what}, a list or a range A-B", where=where)
     return sorted(out)

@@ -93,6 +93,49 @@ def make_app(only: str | None = None) -> typer.Typer:
     return app
 
 
+def _is_path(annotation) -> bool:
+    import typing
+    from pathlib import Path
+
+    if annotation is Path:
+        return True
+    return any(_is_path(a) for a in typing.get_args(annotation))
+
+
+def refuse_empty_paths(app: typer.Typer, argv: list[str]) -> None:
+    """Raise :class:`UsageError` when a path option of the command ``argv`` runs is given an
+    empty string (``-o ''``): a path parses ``''`` as ``.``, the current folder, and a report or
+    a file would land there. Options only: an empty positional is "no such file" anyway."""
+    import typer.main
+
+    from ..errors import UsageError
+
+    cmd = typer.main.get_command(app)
+    names: set[str] = set()
+    rest = list(argv)
+    while True:
+        for p in getattr(cmd, "params", []):
+            desc = getattr(p, "type_descriptor", None)
+            if getattr(p, "param_type_name", "") == "option" and desc is not None and _is_path(desc.annotation):
+                names.update(p.opts)
+        subs = getattr(cmd, "commands", None)
+        if not subs:
+            break
+        nxt = next((i for i, a in enumerate(rest) if a in subs), None)
+        if nxt is None:
+            break
+        cmd, rest = subs[rest[nxt]], rest[nxt + 1 :]
+    for i, a in enumerate(argv):
+        opt, eq, val = a.partition("=")
+        if eq and opt in names and val == "":
+            bad = opt
+        elif a in names and i + 1 < len(argv) and argv[i + 1] == "":
+            bad = a
+        else:
+            continue
+        raise UsageError("an empty path names no file (give a file or folder name)", where=bad)
+
+
 def __getattr__(name: str):
     if name == "app":  # the whole app, built when first asked for
         globals()["app"] = full = make_app()

@@ -411,12 +411,13 @@ def main() -> None:
     try:
         if serve_fast(sys.argv[1:]):
             return
-        from .app import make_app
+        from .app import make_app, refuse_empty_paths
 
         argv = sys.argv[1:]
         names = {n for n, _ in COMMANDS}
         single = argv[0] if argv and argv[0] in names and not os.environ.get("_BIOLOIDCTL_COMPLETE") else None
         app = make_app(single)
+        refuse_empty_paths(app, argv)
         try:
             rv = app(standalone_mode=False)
         except Exception as exc:

@@ -90,7 +90,10 @@ def info_cmd(
         )
         return
     con = stdout_console()
-    con.print(f"{path}: version {m.version}, {len(m.pages)} pages, ids {ids[0]}…{ids[-1]}" if ids else str(path))
+    kind = {"cm510": "CM-510 image", "cm5": "CM-5 binary file"}.get(m.kind or "", f"version {m.version}")
+    used = sum(not p.empty for p in m.pages)
+    head = f"{path}: {kind}, {len(m.pages)} pages ({used} with steps or a name)"
+    con.print(f"{head}, ids {ids[0]}…{ids[-1]}" if ids else head, markup=False, highlight=False)
     for note in m.normalised:
         err_console.print(f"note: normalised {note}", markup=False)
     for k, why in m.bad_pages:
@@ -704,6 +707,7 @@ def capture_cmd(
     written once, at the end; Ctrl-C leaves it untouched."""
     import math
 
+    from ..fileio import check_writable
     from ..motion import edit as E
     from ..servo.bus import Bus
     from ..servo.transport import open_transport
@@ -714,13 +718,25 @@ def capture_cmd(
         raise UsageError(f"{every} must be seconds in [0.05, 600]", where="--every")
     t_step = E.quantised_time(step_time, "--step-time")
     robot = opt.load_model(model, limits)
-    original = mtn.read_bytes(path)  # kept: untouched pages are written back byte for byte
+    target = out or path
+    check_writable(target)  # before the robot is posed, not after
+    new = not path.exists() and out is None
+    if new:  # teaching starts a file: every page empty, the model's ids enabled
+        from ..motion import image
+        from ..motion.keyframes import motion_of
+
+        blank = motion_of([], list(robot.motor_ids))
+        original = image.dumps(blank)[0] if mtn.is_image_path(path) else mtn.dumps(blank)
+    else:
+        original = mtn.read_bytes(path)  # kept: untouched pages are written back byte for byte
     m = mtn.loads(original, str(path))
     p = m.page(page)
     if step is not None and not 1 <= step <= len(p.steps):
         raise UsageError(f"page {page} has no step {step} (it has {len(p.steps)})", where="--step")
     ids = [i for i in robot.motor_ids if i < len(m.enable)]
     bus = Bus(open_transport(port, baud))
+    if new:
+        err_console.print(f"{path} does not exist: a new motion file, written when the capture ends", markup=False)
     captured: list[mtn.Step] = []
     try:
         if relax:
@@ -740,7 +756,7 @@ def capture_cmd(
             captured.append(mtn.Step(tuple(row), 0.0, t_step))
             err_console.print(f"captured step {k + 1}", markup=False)
     except KeyboardInterrupt:
-        err_console.print(f"stopped: {path} untouched", markup=False)
+        err_console.print(f"stopped: {path} {'not written' if new else 'untouched'}", markup=False)
         raise typer.Exit(130) from None
     finally:
         bus.close()
@@ -753,8 +769,7 @@ def capture_cmd(
     else:
         p = E.insert_steps(p, captured, None)
     E.check_pages({page: p}, str(path))
-    target = out or path
-    E.save(original, {page: p}, target, backup=out is None)
+    E.save(original, {page: p}, target, backup=out is None and not new)
     emit_json(
         {
             "output": str(target),

@@ -8,7 +8,7 @@ from typing import Any, Optional
 
 import typer
 
-from ..errors import UsageError
+from ..errors import SimulationError, UsageError
 from ..fileio import check_writable
 from ..model import pose as posemod
 from . import options as opt
@@ -144,6 +144,10 @@ def motion_cmd(
     _start(start, True)
     if not page and not all_pages:
         raise UsageError("give --page N (one or more) or --all-pages")
+    if page and all_pages:
+        raise UsageError("give --page N or --all-pages, not both", where="--all-pages")
+    if scheduler is not None and engine != "dask":
+        raise UsageError("a scheduler is for --engine dask", where="--scheduler")
     if out is not None:
         check_writable(out, folder=True)
     robot = opt.load_model(model, limits, masses)
@@ -160,15 +164,19 @@ def motion_cmd(
                 warn(f"page {j.label['page']}: {n} joint samples pass the limits; the simulated joints stop at them")
     many = len(job_list) > 1
     fmt = fmt or ("jsonl" if many else "json")
-    if not many:
+    if not many and engine == "dask" and out is not None:
+        raise UsageError("-o writes the files of a local run; drop --engine dask for one page", where="-o")
+    if not many and engine == "local":
         res = jobs.run(robot, job_list[0], force=force)
         if out is not None:
             res.report["files"] = jobs.write_outputs(robot, res, out, f"page{job_list[0].label['page']}")
         reports = [res.report]
-    else:
-        if out is not None:
+    else:  # several runs, or one on the cluster the user named
+        if out is not None and many:
             warn("-o writes files for a single run only; several runs give their reports on stdout")
         reports = list(_run_all(robot, job_list, engine, scheduler, workers, force))
+        if not many and "error" in reports[0]:
+            raise SimulationError(reports[0]["error"])
     _emit(reports, fmt, many)
 
 

@@ -25,6 +25,7 @@ from typing import Any
 import numpy as np
 
 from ..errors import BioloidError, InputError
+from ..model.pose import MAX_ABS_DEG
 from ..model.robot import Robot
 from .plain import NOISE, open_input
 
@@ -32,8 +33,6 @@ from .plain import NOISE, open_input
 WHOLE_CHUNKS = not os.environ.get("BIOLOIDCTL_NO_FAST")
 
 CHUNK = 8192
-#: an angle beyond this is not a joint angle (and would make the kinematics meaningless)
-MAX_ABS_DEG = 360.0
 
 try:  # the fast JSON codec, if present
     import orjson as _orjson

@@ -65,6 +65,11 @@ def from_positions(robot: Robot, positions: Mapping[int, float], where: str = "p
     return q
 
 
+#: an angle beyond this is not a joint angle (and would make the kinematics meaningless): every
+#: pose input (--angles, batch records) refuses it
+MAX_ABS_DEG = 360.0
+
+
 def with_values(
     robot: Robot,
     q_deg: np.ndarray,
@@ -79,7 +84,12 @@ def with_values(
         raise UsageError(f"id {both[0]} is given by both --angles and --positions")
     q = np.array(q_deg, dtype=np.float64)
     for mid, v in a.items():
-        q[_index(robot, mid, "--angles")] = float(v)
+        i = _index(robot, mid, "--angles")
+        if not abs(float(v)) <= MAX_ABS_DEG:  # (NaN too)
+            raise UsageError(
+                f"id {mid}: {float(v):g}° is not a joint angle (±{MAX_ABS_DEG:g}° at most)", where="--angles"
+            )
+        q[i] = float(v)
     if p:
         deg = from_positions(robot, p, "--positions")  # checks the range
         for mid in p:

@@ -179,7 +179,7 @@ def loads(data: bytes, source: str | None = None) -> Motion:
     n = len(data) // PAGE_BYTES
     pages: list[Page] = []
     bad: list[tuple[int, str]] = []
-    notes: list[str] = [f"{'CM-510 image' if kind == 'cm510' else 'CM-5 binary motion file'} ({n} pages)"]
+    notes: list[str] = []  # (the format itself is Motion.kind, not a normalisation)
     driven = [0] * N_IDS
     offsets = data[:PAGE_BYTES]
     if not checksum_ok(offsets):

@@ -68,9 +68,7 @@ def _decode(data: bytes) -> tuple[str, list[str]]:
     except UnicodeDecodeError:
         text = data.decode("latin-1")
         notes.append("ISO-8859-1 text (not UTF-8)")
-    if "\r\n" in text:
-        notes.append("CRLF line ends")
-    return text, notes
+    return text, notes  # (CRLF is what RoboPlus writes, LF what editors leave: both read as is)
 
 
 _COMMA_NUM = re.compile(r"(?<=\d),(?=\d)")

@@ -78,15 +78,6 @@ class Faults:
         if f.delay_ms and not seen_late:
             f.late = 1.0
         return f
-        for item in text.split(","):
-            k, _, v = item.partition("=")
-            k = k.strip()
-            if k not in ("drop", "corrupt", "seed"):
-                from ..errors import UsageError
-
-                raise UsageError(f"unknown fault {k!r}; use drop=P,corrupt=P[,seed=N]", where="--fault")
-            setattr(f, k, int(v) if k == "seed" else float(v))
-        return f
 
 
 class SimServo:

@@ -276,13 +276,25 @@ def parse_presets(items: list[str], where: str = "--set") -> dict[int, dict[str,
     return out
 
 
+#: the settings a sim:// URL takes
+SIM_KEYS = ("ids", "fault", "baud", "dup", "set")
+
+
 def sim_bus(port: str) -> SimBus:
     """The simulator a ``sim://`` URL describes: ``ids=1-18``, ``fault=drop=0.01,late=0.5,delay=30``
     (see :class:`~.simulator.Faults`), ``baud=N`` (the bus's speed), ``dup=3,5`` (a second servo
     with each id), ``set=5:present_temperature=75;…``."""
     from ..errors import UsageError
 
-    q = parse_qs(urlparse(port).query)
+    url = urlparse(port)
+    q = parse_qs(url.query, keep_blank_values=True)
+    unknown = sorted(set(q) - set(SIM_KEYS))
+    if unknown or url.netloc or url.path not in ("", "/"):
+        what = f"unknown setting {unknown[0]!r}" if unknown else f"unexpected {(url.netloc + url.path)!r}"
+        raise UsageError(f"{what}; sim:// takes ?{'=…&'.join(SIM_KEYS)}=…", where=port)
+    for k, v in q.items():
+        if len(v) > 1:
+            raise UsageError(f"{k} is given {len(v)} times", where=port)
     ids = parse_ids(q.get("ids", ["1-18"])[0])
     faults = Faults.parse(q.get("fault", [""])[0])
     try:

@@ -407,7 +407,8 @@ class ViewerApp:
             self.page_pick.value = opts[0]
         finally:
             self._sync = False
-        self.say(f"opened {path}: {len(pages)} pages")
+        total = len(self.editor.motion.pages)
+        self.say(f"opened {path}: {total} pages ({len(pages)} with steps or a name)")
         self._page_changed()
 
     def page_number(self) -> int | None:
