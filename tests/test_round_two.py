@@ -286,3 +286,38 @@ def test_capture_starts_a_new_file(cli, tmp_path):
         assert [p.number for p in m.pages if not p.empty] == [3] and len(m.page(3).steps) == 2
         assert m.kind == ("cm510" if name.endswith(".bin") else "text") and not m.normalised
         assert not (tmp_path / (name + ".bak")).exists()
+
+
+def test_misleading_messages_say_what_is_wrong(cli, tmp_path):
+    """--distance 1e12 talked about --steps 33333333334; a folder given to convert was "no such
+    file"."""
+    r = cli("walk", "--distance", "1e12")
+    assert r.code == 2 and "--distance" in r.err and "1000 steps at most" in r.err and "--steps:" not in r.err
+    one_line(r)
+    r = cli("convert", str(tmp_path), "-o", str(tmp_path / "x.glb"))
+    assert r.code == 2 and "is a folder" in r.err and "no such file" not in r.err
+    one_line(r)
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_info_names_this_checkouts_model_file(tmp_path):
+    """The parsed built-in model is cached by content; a cache written by another checkout kept
+    that checkout's path as the model's source."""
+    import dataclasses
+    import os
+    import pickle
+    import subprocess
+    import sys
+
+    from bioloidctl import model
+
+    env = dict(os.environ, BIOLOIDCTL_CACHE=str(tmp_path))
+    code = "from bioloidctl import model; print(model.builtin().source)"
+    first = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True, check=True)
+    caches = list(tmp_path.glob("*.model.pickle"))
+    assert caches, "no model cache was written"
+    for c in caches:  # as if another clone had written it
+        robot = pickle.loads(c.read_bytes())
+        c.write_bytes(pickle.dumps(dataclasses.replace(robot, source="/elsewhere/premium_humanoid_a.rbt")))
+    again = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True, check=True)
+    assert again.stdout == first.stdout == str(model.builtin_path()) + "\n"

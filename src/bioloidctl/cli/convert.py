@@ -203,8 +203,13 @@ def _convert_part(
     ext = out.suffix.lower()
     if ext not in (".glb", ".gltf", ".wrl", ".png"):
         raise UsageError(f"a single part converts to .glb, .gltf, .wrl or .png, not {ext or out.name!r}", where="-o")
+    if part.is_dir():
+        raise UsageError(
+            "is a folder: convert takes one part file (a folder of parts is --parts, with the robot's -o)",
+            where=str(part),
+        )
     if not part.is_file():
-        raise UsageError("no such file", where=str(part))
+        raise UsageError("no such file" if not part.exists() else "not a regular file", where=str(part))
     if not (math.isfinite(tolerance) and 0 < tolerance <= 100):
         raise UsageError(f"{tolerance} is not a tessellation tolerance in (0, 100] mm", where="--tolerance")
     T = np.eye(4)

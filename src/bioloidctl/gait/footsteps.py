@@ -95,6 +95,10 @@ def plan(
     return Plan(start, tuple(out), np.array(centres), separation_mm)
 
 
+#: the most steps one walk takes (``walk --steps``)
+MAX_STEPS = 1000
+
+
 def steps_for_distance(distance_mm: float, step_length_mm: float) -> tuple[int, float]:
     """``(N, L)``: the fewest steps of at most ``step_length_mm`` that cover ``distance_mm``, and
     the step length that makes them exact."""
@@ -103,6 +107,12 @@ def steps_for_distance(distance_mm: float, step_length_mm: float) -> tuple[int, 
     if step_length_mm <= 0:
         raise UsageError(f"{step_length_mm}: --distance needs a positive --step-length", where="--step-length")
     n = max(1, math.ceil(distance_mm / step_length_mm - 1e-9))
+    if n > MAX_STEPS:
+        raise UsageError(
+            f"{distance_mm:g} mm takes {n} steps of {step_length_mm:g} mm; a walk is {MAX_STEPS} steps at most "
+            f"({MAX_STEPS * step_length_mm:g} mm at this step length)",
+            where="--distance",
+        )
     return n, distance_mm / n
 
 

@@ -426,8 +426,8 @@ def _check_params(p: WalkParams) -> None:
     for name, v, lo, hi in checks:
         if not (isinstance(v, (int, float)) and math.isfinite(v) and lo <= v <= hi):
             raise UsageError(f"{v} must be a number in [{lo:g}, {hi:g}]", where=name)
-    if not 1 <= p.steps <= 1000:
-        raise UsageError(f"{p.steps} must be in 1…1000", where="--steps")
+    if not 1 <= p.steps <= fsmod.MAX_STEPS:
+        raise UsageError(f"{p.steps} must be in 1…{fsmod.MAX_STEPS}", where="--steps")
     if p.separation_mm is not None and not (math.isfinite(p.separation_mm) and 40 <= p.separation_mm <= 200):
         raise UsageError(f"{p.separation_mm} must be a number in [40, 200]", where="--separation")
 

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import os
 from functools import lru_cache
@@ -80,8 +81,8 @@ def builtin() -> Robot:
     if cache is not None:
         try:
             robot = pickle.loads(cache.read_bytes())
-            if type(robot) is Robot:
-                return robot
+            if type(robot) is Robot:  # keyed on content: another checkout may have written it
+                return robot if robot.source == str(path) else dataclasses.replace(robot, source=str(path))
         except Exception:  # absent, unreadable or from another version: parse the file
             pass
     from . import rbt
