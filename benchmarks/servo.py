@@ -8,7 +8,9 @@ theoretical minimum is 62), ``pose_write_wire_ms_1mbps`` (10 µs a byte), ``full
 full sweeps), ``full_state_reads_per_s_pty`` (the same over a pseudo-terminal to
 ``bioloidctl servo emulate`` with return delay 0), ``cpu_us_per_transaction`` (the client's own CPU
 for one READ transaction: encode, write, read, decode, bookkeeping, against a transport that
-answers instantly with a canned reply), ``target_cpu_us_per_transaction``.
+answers instantly with a canned reply), ``target_cpu_us_per_transaction``; ``doctor_emulator_s``
+(``servo doctor``'s full scan — 254 ids at the nine AX rates — against ``servo emulate``'s 18
+servos with their default 500 µs return delay, wall seconds) and ``target_doctor_emulator_s`` (15).
 """
 
 from __future__ import annotations
@@ -96,7 +98,38 @@ def main() -> None:
     finally:
         proc.terminate()
         proc.wait(5)
+    out["doctor_emulator_s"] = doctor_seconds()
+    out["target_doctor_emulator_s"] = 15
     print(json.dumps(out))
+
+
+def doctor_seconds() -> float | str:
+    """``servo doctor`` (every id, every AX rate) against the pty emulator, wall seconds."""
+    env = {"PYTHONPATH": str(ROOT / "src"), "PATH": "/usr/bin:/bin"}
+    emu = subprocess.Popen(
+        [sys.executable, "-m", "bioloidctl", "servo", "emulate"],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.DEVNULL,
+        text=True,
+        cwd=ROOT,
+        env=env,
+    )
+    try:
+        path = emu.stdout.readline().strip()
+        t = time.monotonic()
+        subprocess.run(
+            [sys.executable, "-m", "bioloidctl", "servo", "--port", path, "doctor"],
+            capture_output=True,
+            cwd=ROOT,
+            env=env,
+            timeout=300,
+        )
+        return time.monotonic() - t
+    except Exception as exc:
+        return f"not measured: {exc}"
+    finally:
+        emu.terminate()
+        emu.wait(5)
 
 
 if __name__ == "__main__":

@@ -321,3 +321,103 @@ def test_info_names_this_checkouts_model_file(tmp_path):
         c.write_bytes(pickle.dumps(dataclasses.replace(robot, source="/elsewhere/premium_humanoid_a.rbt")))
     again = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True, check=True)
     assert again.stdout == first.stdout == str(model.builtin_path()) + "\n"
+
+
+def test_doctor_waits_little_where_the_bus_is_silent():
+    """The doctor waited the bus's full timeout twice for every silent id at every rate (93 s on
+    the emulator). Now: a quick first pass whose PING timeout is sized to the rate and the
+    latency the servos showed, and a patient pass only for the model's ids that no rate answered.
+    The waits are counted here, not timed (the time is benchmarks/servo.py's doctor_emulator_s)."""
+    from bioloidctl.servo import doctor as D
+    from bioloidctl.servo.bus import Bus
+    from bioloidctl.servo.transport import open_transport
+
+    waits: dict[int, list[float]] = {}
+
+    def open_bus(b: int) -> Bus:
+        bus = Bus(open_transport("sim://?ids=1-17,100&baud=57600", b), timeout=0.02, retries=0)
+        read = bus.transport.read
+
+        def counted(n, timeout, b=b):
+            waits.setdefault(b, []).append(timeout)
+            return read(n, timeout)
+
+        bus.transport.read = counted
+        return bus
+
+    model = {i: (-90.0, 90.0) for i in range(1, 19)}
+    rep = D.doctor(open_bus, range(254), D.SCAN_ORDER, model, latency_s=0.001)
+    assert sorted(s["id"] for s in rep["servos"]) == [*range(1, 18), 100]  # a lost id at 57600 too
+    assert rep["missing_ids"] == [18] and rep["bauds_scanned"][:2] == [1_000_000, 57_600]
+    # at 1 Mbps a silent id costs its quick timeout (~2 ms), not 2 × 20 ms
+    assert max(waits[1_000_000]) < 0.02
+    quick = D.quick_timeout(1_000_000, 0.001, 0.02)
+    assert sum(w <= quick + 1e-9 for w in waits[1_000_000]) >= 250
+    # the patient pass: only id 18, two tries at the bus timeout at each rate
+    assert sum(abs(w - 0.02) < 1e-3 for ws in waits.values() for w in ws) <= 2 * len(D.SCAN_ORDER) * 3
+
+
+def test_doctor_table_shows_notes_and_fix_commands_name_the_port(cli):
+    """The table counted "info" findings without saying them, and the fix commands it suggested
+    lacked --port (pasted, they failed)."""
+    port = "sim://?ids=1-3&set=2:max_torque=800"
+    r = cli("servo", "--port", port, "doctor", "--bauds", "1000000")
+    assert "2 notes" in r.out and "id 2 note: max torque 800 of 1023" in r.out
+    assert f"bioloidctl servo --port '{port}' write max_torque 1023 --ids 2" in r.out
+    r = cli("servo", "--port", "sim://?ids=1-3&baud=57600", "doctor", "--bauds", "57600", "--format", "json")
+    fixes = [f["fix"] for s in json.loads(r.out)["servos"] for f in s["findings"]]
+    assert any("bioloidctl servo --port 'sim://?ids=1-3&baud=57600' --baud 57600 set-baud 1000000" in f for f in fixes)
+
+
+def test_keyframe_fit_is_the_least_squares_fit():
+    """The key-frame fit solves its tridiagonal normal equations (banded) instead of a dense
+    least-squares (seconds on a long walk, and deaf to Ctrl-C): the same values."""
+    import numpy as np
+
+    from bioloidctl.motion import keyframes
+
+    rng = np.random.default_rng(7)
+    q = np.cumsum(rng.normal(size=(2000, 18)), axis=0)
+    for keys in ([0, 4, 9], [0, 1, 2, 3], sorted({0, 1999, *rng.choice(np.arange(1, 1999), 150, replace=False)})):
+        qq = q[: keys[-1] + 1]
+        K = len(qq)
+        knots = np.asarray(keys, float)
+        t = np.arange(K, dtype=float)
+        seg = np.clip(np.searchsorted(knots, t, side="right") - 1, 0, len(keys) - 2)
+        u = (t - knots[seg]) / (knots[seg + 1] - knots[seg])
+        B = np.zeros((K, len(keys)))
+        B[np.arange(K), seg] += 1 - u
+        B[np.arange(K), seg + 1] += u
+        rhs = qq - B[:, :1] * qq[keys[0]] - B[:, -1:] * qq[keys[-1]]
+        mid, *_ = np.linalg.lstsq(B[:, 1:-1], rhs, rcond=None)
+        want = np.vstack([qq[keys[0]], mid, qq[keys[-1]]])
+        assert np.abs(keyframes._fit(qq, keys) - want).max() < 1e-9
+
+
+def test_a_long_walk_report_stops_at_once_on_ctrl_c(tmp_path):
+    """`walk -o DIR` took up to 14 s to stop after Ctrl-C (a dense least-squares in the key-frame
+    writer does not look at signals). Interrupted at several moments, it stops within 2 s, says
+    so in one line, and leaves no report folder."""
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    for k, delay in enumerate((1.0, 2.0, 3.0)):
+        out = tmp_path / f"walk{k}"
+        p = subprocess.Popen(
+            [sys.executable, "-m", "bioloidctl", "walk", "--steps", "200", "-o", str(out)],
+            stdout=subprocess.PIPE,
+            stderr=subprocess.PIPE,
+            text=True,
+        )
+        time.sleep(delay)
+        if p.poll() is not None:
+            break  # a fast machine finished first: nothing left to interrupt
+        p.send_signal(signal.SIGINT)
+        t = time.monotonic()
+        _out, err = p.communicate(timeout=60)
+        stopped = time.monotonic() - t
+        assert stopped < 2.0, (delay, stopped, err)
+        assert p.returncode in (130, -2) and "Traceback" not in err, (p.returncode, err)
+        assert not out.exists()

@@ -89,7 +89,7 @@ def test_doctor_finds_the_baud_and_a_shared_id(cli):
         r = cli("servo", "--port", p, "--timeout-ms", "40", "doctor", "--ids", "0-20", "--format", "json")
         assert r.code == 1, r.err  # it found problems
         rep = json.loads(r.out)
-        assert rep["bauds_scanned"] == [1000000, 500000, 400000, 250000, 200000, 117647, 57600, 19200, 9600]
+        assert rep["bauds_scanned"] == [1000000, 57600, 500000, 400000, 250000, 200000, 117647, 19200, 9600]
         assert [d["id"] for d in rep["duplicates"]] == [3] and rep["duplicates"][0]["baud"] == 57600
         assert "set-id 3" in rep["duplicates"][0]["fix"]
         ids = sorted(s["id"] for s in rep["servos"])

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import contextlib
 import functools
 import json
 import math
@@ -35,6 +36,25 @@ class Format(str, Enum):
 class InfoFormat(str, Enum):
     table = "table"
     json = "json"
+
+
+@contextlib.contextmanager
+def progress_bar(what: str, total: int | None = None) -> Iterator[Callable[..., None] | None]:
+    """A transient progress bar on stderr while inside, on a terminal only: yields
+    ``update(done, total=None, description=None)``, or ``None`` when stderr is not a terminal
+    (a pipe or a log gets the command's own summary lines instead)."""
+    if not err_console.is_terminal:
+        yield None
+        return
+    from rich.progress import Progress
+
+    with Progress(console=err_console, transient=True) as prog:
+        task = prog.add_task(what, total=total)
+
+        def update(done: int, total: int | None = None, description: str | None = None) -> None:
+            prog.update(task, completed=done, total=total, description=description or what)
+
+        yield update
 
 
 def warn(message: str) -> None:

@@ -163,15 +163,25 @@ def csv_text(header: list[str], rows: list[list[Any]], with_header: bool = True)
     import csv
     import io
 
-    from .plain import clean
-
     buf = io.StringIO()
     w = csv.writer(buf, lineterminator="\n")
     if with_header:
         w.writerow(header)
     for r in rows:
-        w.writerow([repr(clean(v)) if _is_float(v) else v for v in r])
+        w.writerow([csv_cell(v) for v in r])
     return buf.getvalue()
+
+
+def csv_cell(v: Any) -> Any:
+    """A CSV cell as the JSON says it: floats in full (``repr``), booleans ``true``/``false``,
+    ``None`` empty."""
+    from .plain import clean
+
+    if isinstance(v, (bool,)) or getattr(getattr(v, "dtype", None), "kind", "") == "b":
+        return "true" if v else "false"
+    if v is None:
+        return ""
+    return repr(clean(v)) if _is_float(v) else v
 
 
 def _is_float(v: Any) -> bool:

@@ -64,6 +64,12 @@ def clean(x: Any, digits: int = 15) -> Any:
     return x
 
 
+def number(v: float, digits: int = 1) -> str:
+    """``v`` with ``digits`` decimals for a table, never ``-0.0`` (what rounds to zero is zero)."""
+    t = f"{v:.{digits}f}"
+    return t[1:] if t.startswith("-") and float(t) == 0 else t
+
+
 def open_input(source: str, binary: bool = False):
     """The file ``source`` or stdin (``-``), as bytes or UTF-8 text; a missing file or a folder
     is a one-line :class:`InputError`. The caller closes it unless it is stdin."""

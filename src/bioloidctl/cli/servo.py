@@ -19,7 +19,17 @@ from ..servo.pose import DEFAULT_MOVE_S, checked_goals, safe_move
 from ..servo.simulator import Faults, SimBus, serve_pty
 from ..servo.transport import DEFAULT_BAUD, latency_warning, open_transport, parse_ids
 from . import options as opt
-from .common import InfoFormat, emit_json, err_console, handle_errors, serve_until_stopped, stdout_console, warn
+from .common import (
+    InfoFormat,
+    emit_json,
+    err_console,
+    handle_errors,
+    progress_bar,
+    serve_until_stopped,
+    stdout_console,
+    warn,
+)
+from .fast import csv_cell
 
 servo_app = typer.Typer(
     help="Drive AX-12 servos (Dynamixel Protocol 1.0): scan, read, write, poses; or emulate a bus.",
@@ -392,23 +402,43 @@ def doctor_cmd(
     voltage, temperature, alarm and shutdown settings, torque limit, error bits. Exit 1 when it
     finds a shared id or an error (a bit set, no torque left, wheel mode, bad voltage)."""
     from ..servo import doctor as D
+    from ..servo.transport import latency_timer_ms
 
     id_list = parse_ids(ids)
-    rates = list(D.AX_BAUDS) if bauds.strip() == "all" else _bauds(bauds)
-    robot = opt.load_model(model, limits)
-    lim = robot.limits_deg()
-    lims = {m: (float(lim[j, 0]), float(lim[j, 1])) for j, m in enumerate(robot.motor_ids)}
     c: _Ctx = ctx.obj
     if not c.port:
         raise UsageError("give the port: bioloidctl servo --port /dev/ttyUSB0 doctor (or --port sim://)")
+    toss = c.port.startswith("cm510:")
+    rates = list(D.SCAN_ORDER) if bauds.strip() == "all" else _bauds(bauds)
+    if toss and bauds.strip() == "all":  # the controller drives its bus at 1 Mbps, whatever we ask
+        rates = [D.CM510_BAUD]
+        warn("through the controller the bus runs at 1 Mbps: servos at other rates need a USB2Dynamixel or U2D2")
+    robot = opt.load_model(model, limits)
+    lim = robot.limits_deg()
+    lims = {m: (float(lim[j, 0]), float(lim[j, 1])) for j, m in enumerate(robot.motor_ids)}
+    if toss:
+        latency = 1.0  # relayed at 57600 by the controller: the bus timeout (≥ 40 ms) throughout
+    else:  # the default return delay, and a USB adapter's latency timer where it says
+        ms = None if c.port.startswith("sim://") else latency_timer_ms(c.port)
+        latency = D.RETURN_DELAY_S + (0.002 if ms is None else ms / 1000 + 0.001)
 
     def open_bus(b: int) -> Bus:
         return Bus(open_transport(c.port, b), timeout=c.timeout, retries=0)
 
-    def progress(b: int) -> None:
-        err_console.print(f"scanned {len(id_list)} ids at {b} bps", markup=False)
+    t0 = time.monotonic()
+    last = [0]
+    with progress_bar("scanning") as bar:
 
-    rep = D.doctor(open_bus, id_list, rates, lims, progress)
+        def progress(done: int, total: int, b: int) -> None:
+            if bar is not None:
+                bar(done, total, f"scanning {b} bps")
+            elif done % len(id_list) == 0 and done != last[0]:  # a line per rate, off a terminal
+                last[0] = done
+                err_console.print(f"scanned {len(id_list)} ids at {b} bps", markup=False)
+
+        rep = D.doctor(open_bus, id_list, rates, lims, progress, latency_s=latency, port=c.port)
+    n_rates = f"{len(rates)} rate{'s' if len(rates) > 1 else ''}"
+    err_console.print(f"scanned {len(id_list)} ids at {n_rates} in {time.monotonic() - t0:.1f} s", markup=False)
     bad = not rep["servos"] or bool(rep["duplicates"])
     bad = bad or any(f["severity"] == "error" for s in rep["servos"] for f in s["findings"])
     if _fmt(ctx, fmt) is InfoFormat.json:
@@ -429,7 +459,12 @@ def doctor_cmd(
                     "°C": s.get("temperature_c", "-"),
                     "torque": ("on" if s["torque_enable"] else "off") if "torque_enable" in s else "-",
                     "errors": ", ".join(s["errors"]) or "-",
-                    "findings": len(s["findings"]),
+                    "findings": ", ".join(
+                        f"{n} {k}{'s' if n > 1 else ''}"
+                        for k in ("error", "warning", "note")
+                        if (n := sum(_severity(f) == k for f in s["findings"]))
+                    )
+                    or "-",
                 }
                 for s in rep["servos"]
             ],
@@ -438,9 +473,8 @@ def doctor_cmd(
     for d in rep["duplicates"]:
         out.print(f"duplicate: {d['what']}; {d['fix']}", markup=False, highlight=False)
     for s in rep["servos"]:
-        for f in s["findings"]:
-            if f["severity"] != "info":
-                out.print(f"id {s['id']} {f['severity']}: {f['what']}; {f['fix']}", markup=False, highlight=False)
+        for f in s["findings"]:  # every finding, notes too: the table only counts them
+            out.print(f"id {s['id']} {_severity(f)}: {f['what']}; {f['fix']}", markup=False, highlight=False)
     if rep["missing_ids"]:
         out.print(f"not found: ids {', '.join(map(str, rep['missing_ids']))} of the model", markup=False)
     if not rep["servos"] and not rep["duplicates"]:
@@ -448,6 +482,11 @@ def doctor_cmd(
         bad = True
     if bad:
         raise typer.Exit(1)
+
+
+def _severity(finding: dict[str, str]) -> str:
+    """A finding's severity as the table says it ("info" findings are notes)."""
+    return "note" if finding["severity"] == "info" else finding["severity"]
 
 
 def _bauds(text: str) -> list[int]:
@@ -651,7 +690,7 @@ def monitor_cmd(
                     writer.writerow(
                         [round(t, 3), r["id"]]
                         + [
-                            ("" if "error" in r else (";".join(r[c]) if c == "errors" else r[c]))
+                            ("" if "error" in r else (";".join(r[c]) if c == "errors" else csv_cell(r[c])))
                             for c in MONITOR_COLS[2:]
                         ]
                     )

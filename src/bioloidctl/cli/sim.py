@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+import sys
 from pathlib import Path
 from typing import Any, Optional
 
@@ -26,6 +27,24 @@ SUMMARY = ("fell", "fell_at_s", "max_tilt_deg", "travel_mm", "foot_slip_mm", "zm
 OutDirOpt = typer.Option(
     None, "-o", "--out", help="Folder for the report, trajectory (JSONL), plot (PNG) and animation (GLB)."
 )
+
+
+FormatOpt = typer.Option(
+    None, "--format", help="json, jsonl, table or markdown (default: a table on a terminal, else JSON)."
+)
+
+
+def _format(fmt: str | None) -> str | None:
+    if fmt is not None and fmt not in FORMATS:
+        raise UsageError(f"unknown format {fmt!r}; use {', '.join(FORMATS)}", where="--format")
+    return fmt
+
+
+def _terminal() -> bool:
+    try:
+        return sys.stdout.isatty()
+    except (AttributeError, ValueError):
+        return False
 
 
 def _start(start: str, allow_auto: bool) -> str:
@@ -53,10 +72,12 @@ def pose_cmd(
     limits: Optional[Path] = opt.LimitsOpt,
     masses: Optional[Path] = opt.MassesOpt,
     out: Optional[Path] = OutDirOpt,
+    fmt: Optional[str] = FormatOpt,
 ) -> None:
-    """Place the robot on the floor at a pose (default init), hold it with the servos, and report
-    (JSON): fell, fell_at_s, max_tilt_deg, pelvis_height_mm, travel_mm, foot_slip_mm,
-    zmp_margin_mm, max_torque_nm, overload_ids, sim_seconds, realtime_factor.
+    """Place the robot on the floor at a pose (default init), hold it with the servos, and report:
+    fell, fell_at_s, max_tilt_deg, pelvis_height_mm, travel_mm, foot_slip_mm, zmp_margin_mm,
+    max_torque_nm, overload_ids, sim_seconds, realtime_factor (a table on a terminal, JSON when
+    piped; --format json|jsonl|table|markdown).
 
     Examples:
 
@@ -66,6 +87,7 @@ def pose_cmd(
     """
     from ..sim import jobs
 
+    fmt = _format(fmt)
     _seconds(seconds, "--seconds", 0.01, 600)
     if out is not None:
         check_writable(out, folder=True)
@@ -77,7 +99,7 @@ def pose_cmd(
     res = jobs.run(robot, job)
     if out is not None:
         res.report["files"] = jobs.write_outputs(robot, res, out, "pose")
-    emit_json(res.report)
+    _emit([res.report], fmt or ("table" if _terminal() else "json"), False)
 
 
 def _pages(m, numbers: list[int], all_pages: bool, where: str) -> list[int]:
@@ -113,7 +135,9 @@ def motion_cmd(
     masses: Optional[Path] = opt.MassesOpt,
     out: Optional[Path] = OutDirOpt,
     fmt: Optional[str] = typer.Option(
-        None, "--format", help="json (one run's report; default for one), jsonl (default for many), table, markdown."
+        None,
+        "--format",
+        help="json, jsonl, table or markdown (default: a table on a terminal; piped: json for one run, else jsonl).",
     ),
 ) -> None:
     """Play a page and its linked pages (a walking loop --loops times, then its exit page) with
@@ -134,8 +158,7 @@ def motion_cmd(
 
     if engine not in ("local", "dask"):
         raise UsageError(f"unknown engine {engine!r}; use local or dask", where="--engine")
-    if fmt is not None and fmt not in FORMATS:
-        raise UsageError(f"unknown format {fmt!r}; use {', '.join(FORMATS)}", where="--format")
+    fmt = _format(fmt)
     if not 1 <= loops <= 1000:
         raise UsageError(f"{loops} must be in 1…1000", where="--loops")
     if not 1 <= workers <= 256:
@@ -163,7 +186,7 @@ def motion_cmd(
                 n = len(v)
                 warn(f"page {j.label['page']}: {n} joint samples pass the limits; the simulated joints stop at them")
     many = len(job_list) > 1
-    fmt = fmt or ("jsonl" if many else "json")
+    fmt = fmt or ("table" if _terminal() else "jsonl" if many else "json")
     if not many and engine == "dask" and out is not None:
         raise UsageError("-o writes the files of a local run; drop --engine dask for one page", where="-o")
     if not many and engine == "local":
@@ -214,30 +237,32 @@ def _emit(reports: list[dict[str, Any]], fmt: str, many: bool) -> None:
     elif fmt == "jsonl":
         emit_jsonl(reports)
     else:
+        from .plain import number
+
+        pages = any("page" in r for r in reports)  # sim motion; sim pose has no page or name
         rows = []
         for r in reports:
+            head = [str(r.get("page", "")), r.get("name", "").strip()] if pages else []
             if "error" in r:
-                rows.append([str(r.get("page", "")), r.get("name", ""), "", "error: " + r["error"], "", "", "", "", ""])
+                rows.append([*head, "", "error: " + r["error"], "", "", "", "", ""])
                 continue
             tx, ty = r["travel_mm"]
-            fa = "" if r["fell_at_s"] is None else f"{r['fell_at_s']:.2f}"
-            zm = "" if r["zmp_margin_mm"] is None else f"{r['zmp_margin_mm']:.1f}"
+            fa = "" if r["fell_at_s"] is None else number(r["fell_at_s"], 2)
+            zm = "" if r["zmp_margin_mm"] is None else number(r["zmp_margin_mm"])
             rows.append(
                 [
-                    str(r.get("page", "")),
-                    r.get("name", "").strip(),
+                    *head,
                     r.get("start", ""),
                     ("fell at " + fa) if r["fell"] else "stands",
-                    f"{r['max_tilt_deg']:.1f}",
-                    f"{tx:.0f}, {ty:.0f}",
-                    f"{r['turn_deg']:.0f}",
-                    f"{r['foot_slip_mm']:.1f}",
+                    number(r["max_tilt_deg"]),
+                    f"{number(tx, 0)}, {number(ty, 0)}",
+                    number(r["turn_deg"], 0),
+                    number(r["foot_slip_mm"]),
                     zm,
                 ]
             )
         header = [
-            "page",
-            "name",
+            *(["page", "name"] if pages else []),
             "start",
             "result",
             "max tilt °",

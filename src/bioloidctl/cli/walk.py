@@ -187,8 +187,6 @@ def _csv(w):
 
 
 def _write_samples(w, path: Path, kind: str) -> None:
-    import csv
-    import io
     import json
 
     from ..fileio import write_atomic
@@ -198,12 +196,9 @@ def _write_samples(w, path: Path, kind: str) -> None:
     elif kind == "json":
         data = json.dumps(list(w.records())) + "\n"
     else:
-        buf = io.StringIO()
-        header, rows = _csv(w)
-        wr = csv.writer(buf, lineterminator="\n")
-        wr.writerow(header)
-        wr.writerows(rows)
-        data = buf.getvalue()
+        from .fast import csv_text
+
+        data = csv_text(*_csv(w))
     write_atomic(path, data.encode())
 
 

@@ -46,21 +46,36 @@ def keyframe_indices(q: np.ndarray, tol_deg: float, min_ticks: int, max_ticks: i
 
 def _fit(q: np.ndarray, keys: list[int]) -> np.ndarray:
     """Key-frame values ``(len(keys), n)`` whose straight lines fit ``q (K, n)`` best (least
-    squares over every tick; the end points kept), not just the samples at the keys."""
+    squares over every tick; the end points kept), not just the samples at the keys.
+
+    Each tick lies on one segment, so it weighs only the two key frames around it: the normal
+    equations are tridiagonal (and positive definite), solved banded in O(K) — a dense
+    least-squares over a long walk (15 000 ticks × 1 000 key frames) took seconds, uninterruptible."""
+    from scipy.linalg import solveh_banded
+
+    if len(keys) <= 2:
+        return q[keys]
     K = len(q)
     knots = np.asarray(keys, dtype=np.float64)
     ticks = np.arange(K, dtype=np.float64)
     seg = np.clip(np.searchsorted(knots, ticks, side="right") - 1, 0, len(keys) - 2)
     u = (ticks - knots[seg]) / (knots[seg + 1] - knots[seg])
-    basis = np.zeros((K, len(keys)))
-    basis[np.arange(K), seg] += 1.0 - u
-    basis[np.arange(K), seg + 1] += u
-    if len(keys) <= 2:
-        return q[keys]
-    inner = basis[:, 1:-1]
-    rhs = q - basis[:, :1] * q[keys[0]] - basis[:, -1:] * q[keys[-1]]
-    mid, *_ = np.linalg.lstsq(inner, rhs, rcond=None)
-    return np.vstack([q[keys[0]], mid, q[keys[-1]]])
+    w0, w1 = 1.0 - u, u  # tick k = w0 · key[seg] + w1 · key[seg + 1]
+    m = len(keys)
+    diag = np.bincount(seg, w0 * w0, m) + np.bincount(seg + 1, w1 * w1, m)
+    off = np.bincount(seg, w0 * w1, m - 1)[: m - 1]  # (key j, key j + 1)
+    rhs = np.zeros((m, q.shape[1]))
+    np.add.at(rhs, seg, w0[:, None] * q)
+    np.add.at(rhs, seg + 1, w1[:, None] * q)
+    first, last = q[keys[0]], q[keys[-1]]  # kept: move them to the right-hand side
+    rhs[1] -= off[0] * first
+    rhs[-2] -= off[-1] * last
+    inner = slice(1, m - 1)
+    ab = np.zeros((2, m - 2))
+    ab[0, 1:] = off[1 : m - 2]  # upper diagonal, banded storage
+    ab[1] = diag[inner]
+    mid = solveh_banded(ab, rhs[inner]) if m > 3 else rhs[inner] / diag[inner, None]
+    return np.vstack([first, mid, last])
 
 
 def to_pages(

@@ -4,6 +4,12 @@ table and say what is wrong and what to do. Also the safe id and baud changes.
 A probe is a PING whose every reply byte is kept until the timeout: one valid status packet is a
 servo; two are two servos with one id (replying one after the other); bytes with no valid
 packet are a collision (two servos talking at once garble each other) or a wrong baud.
+
+The scan is quick where the bus is silent: the likely rates first (1 Mbps, the factory and
+CM-510 rate; then 57 600), one PING an id with a timeout sized to the rate (the PING and its
+reply on the wire, the longest default return delay, the adapter's latency as measured on the
+servos that answered), then a second, patient pass (the bus's own timeout, two tries) over the
+model's ids that no rate answered, so a reply that was merely slow is not reported missing.
 """
 
 from __future__ import annotations
@@ -19,6 +25,11 @@ from .control_table import BY_NAME, TABLE_SIZE, baud_to_bps, bps_to_baud
 
 #: every baud rate an AX-12 can be set to that a USB2Dynamixel/U2D2 reaches (e-manual)
 AX_BAUDS = (1_000_000, 500_000, 400_000, 250_000, 200_000, 117_647, 57_600, 19_200, 9_600)
+#: the order ``doctor`` scans them in: the factory / CM-510 rate, the PC-side 57 600, then the rest
+SCAN_ORDER = (1_000_000, 57_600, 500_000, 400_000, 250_000, 200_000, 117_647, 19_200, 9_600)
+#: the return delay of a servo at its default (250 × 2 µs), and a margin for the host
+RETURN_DELAY_S = 0.0005
+MARGIN_S = 0.001
 CM510_BAUD = 1_000_000
 HOT_C = 60
 ERROR_ADVICE = {
@@ -33,29 +44,54 @@ ERROR_ADVICE = {
 }
 
 
-def probe(bus: Bus, servo_id: int, tries: int = 2) -> tuple[str, int | None]:
-    """``("ok", error byte)``, ``("double", error)``, ``("garbled", None)`` or ``("silent", None)``."""
+def wire_s(baud: int, nbytes: int) -> float:
+    """Seconds ``nbytes`` take on the wire at ``baud`` (8N1: 10 bits a byte)."""
+    return nbytes * 10 / baud
+
+
+def quick_timeout(baud: int, latency_s: float, cap: float) -> float:
+    """The first pass's PING timeout at ``baud``: the PING and its 6-byte reply on the wire, then
+    ``latency_s`` (the servo's return delay and the adapter's latency) and a margin; at most
+    ``cap`` (the bus's)."""
+    return min(cap, wire_s(baud, 12) + latency_s + MARGIN_S)
+
+
+def probe(
+    bus: Bus, servo_id: int, tries: int = 2, timeout: float | None = None, rtt: list[float] | None = None
+) -> tuple[str, int | None]:
+    """``("ok", error byte)``, ``("double", error)``, ``("garbled", None)`` or ``("silent", None)``.
+    ``timeout``: per try (default: the bus's; a try waits it out, whatever came, to hear a second
+    reply); ``rtt`` gets the round trip of a clean reply (PING sent → its status decoded)."""
     seen: list[str] = []
     err = None
+    wait = bus.timeout if timeout is None else timeout
+    # what has arrived, as soon as it has (a serial port's read(n) waits for all n bytes)
+    read = getattr(bus.transport, "read_some", None) or (lambda n, t: bus.transport.read(6, t))
     for _ in range(tries):
         bus.transport.reset_input()
         bus._send(P.instruction(servo_id, P.PING))
         dec = P.StreamDecoder()
         got = bytearray()
-        deadline = time.monotonic() + bus.timeout
+        t0 = time.monotonic()
+        deadline = t0 + wait
         pkts = []
+        t_reply = None
         while True:
             left = deadline - time.monotonic()
             if left <= 0:
                 break
-            chunk = bus.transport.read(64, left)
+            chunk = read(64, left)
             if not chunk:
                 break
             got += chunk
             pkts += [p for p in dec.feed(chunk) if p.id == servo_id]
+            if pkts and t_reply is None:
+                t_reply = time.monotonic() - t0
         if len(pkts) >= 2:
             return "double", pkts[0].code
         if len(pkts) == 1 and not dec.dropped and not dec.buf:
+            if rtt is not None and t_reply is not None:
+                rtt.append(t_reply)
             return "ok", pkts[0].code
         if pkts:
             err = pkts[0].code
@@ -73,7 +109,9 @@ def _u16(b: bytes, a: int) -> int:
     return b[a] | (b[a + 1] << 8)
 
 
-def inspect(bus: Bus, servo_id: int, limits_deg: tuple[float, float] | None) -> dict[str, Any]:
+def inspect(
+    bus: Bus, servo_id: int, limits_deg: tuple[float, float] | None, cmd: str = "bioloidctl servo"
+) -> dict[str, Any]:
     """The control table of one servo, decoded, with findings."""
     pkt = bus.transaction(servo_id, P.READ, bytes((0, TABLE_SIZE)), TABLE_SIZE)
     t = pkt.params
@@ -115,7 +153,7 @@ def inspect(bus: Bus, servo_id: int, limits_deg: tuple[float, float] | None) -> 
         add(
             "error",
             "wheel mode (both angle limits 0): the servo turns endlessly",
-            "set cw_angle_limit 0 and ccw_angle_limit 1023",
+            f"back to joint mode (cw_angle_limit stays 0): {cmd} write ccw_angle_limit 1023 --ids {servo_id}",
         )
     elif limits_deg is not None:
         lo, hi = limits_deg
@@ -141,31 +179,31 @@ def inspect(bus: Bus, servo_id: int, limits_deg: tuple[float, float] | None) -> 
         add(
             "warning",
             "shutdown does not cut the torque on overheating",
-            "set shutdown to 36 (overheating and overload)",
+            f"shut down on overheating and overload: {cmd} write shutdown 36 --ids {servo_id}",
         )
     if _u16(t, 34) == 0:
         add(
             "error",
             "torque limit 0: the servo has no torque (an overload or overheating shutdown)",
-            "fix the cause, then write torque_limit 1023 and torque on",
+            f"fix the cause, then {cmd} write torque_limit 1023 --ids {servo_id} and {cmd} torque on --ids {servo_id}",
         )
     elif _u16(t, 14) < 1023:
         add(
             "info",
             f"max torque {_u16(t, 14)} of 1023",
-            "the servo is weaker than stock; write max_torque 1023 if unintended",
+            f"the servo is weaker than stock; if unintended: {cmd} write max_torque 1023 --ids {servo_id}",
         )
     if t[16] != 2:
         add(
             "warning",
             f"status return level {t[16]}: writes get no reply, errors go unseen",
-            "set status_return_level 2",
+            f"{cmd} write status_return_level 2 --ids {servo_id}",
         )
     if 2 * t[5] > 100:
         add(
             "info",
             f"return delay {2 * t[5]} µs: every transaction waits for it",
-            "set return_delay_time 0 (2 µs) as the CM-510 does",
+            f"2 µs, as the CM-510 sets it: {cmd} write return_delay_time 0 --ids {servo_id}",
         )
     if t[47]:
         add("info", "EEPROM locked until power off", "power-cycle the servo to change EEPROM")
@@ -178,59 +216,65 @@ def doctor(
     ids: Iterable[int],
     bauds: Iterable[int],
     model_limits: dict[int, tuple[float, float]] | None = None,
-    on_progress: Callable[[int], None] | None = None,
+    on_progress: Callable[[int, int, int], None] | None = None,
+    latency_s: float = 0.0025,
+    port: str | None = None,
 ) -> dict[str, Any]:
-    """Scan ``ids`` at every baud of ``bauds`` (``open_bus(baud)`` gives a bus at that speed)."""
+    """Scan ``ids`` at every baud of ``bauds`` (``open_bus(baud)`` gives a bus at that speed), in
+    the order given (the CLI gives :data:`SCAN_ORDER`). ``latency_s``: what a reply takes beyond
+    its bytes' wire time (return delay + the adapter's latency) until a servo has answered; then
+    1.5 × the median of what the servos took.
+    ``on_progress(done, total, baud)`` after every probe of the first pass. ``port`` goes into
+    the fix commands the findings suggest, so that they can be pasted as they are."""
     ids = list(ids)
     bauds = list(bauds)
     servos: list[dict[str, Any]] = []
     dups: list[dict[str, Any]] = []
+    total = len(ids) * len(bauds)
+    done = 0
+    lat = max(0.0, latency_s)
+    overheads: list[float] = []
+    limits = model_limits or {}
+    cmd = servo_command(port)
+
+    def found(bus: Bus, b: int, i: int, kind: str) -> None:
+        if kind == "ok":
+            servos.append(_inspected(bus, b, i, limits.get(i), cmd))
+        elif kind in ("double", "garbled"):
+            dups.append(_shared_id(i, b, kind, cmd))
+
     for b in bauds:
         bus = open_bus(b)
         try:
             for i in ids:
-                kind, _err = probe(bus, i)
-                if kind == "ok":
-                    try:
-                        s = inspect(bus, i, (model_limits or {}).get(i))
-                    except BioloidError as exc:  # it answered the ping, not the reads: say so, go on
-                        s = {
-                            "id": i,
-                            "errors": [],
-                            "findings": [
-                                {
-                                    "severity": "error",
-                                    "what": f"answers a ping but not the reads of its control table ({exc.message})",
-                                    "fix": "check the cable and power; try a longer --timeout-ms",
-                                }
-                            ],
-                        }
-                    s["baud"] = b
-                    if b != CM510_BAUD:
-                        s["findings"].append(
-                            {
-                                "severity": "warning",
-                                "what": f"talks at {b} bps; the CM-510/530 talks at 1 Mbps",
-                                "fix": f"bioloidctl servo --baud {b} set-baud 1000000 --ids {i} --yes",
-                            }
-                        )
-                    servos.append(s)
-                elif kind in ("double", "garbled"):
-                    dups.append(
-                        {
-                            "id": i,
-                            "baud": b,
-                            "reply": kind,
-                            "what": f"more than one servo answers id {i} at {b} bps "
-                            f"({'two replies' if kind == 'double' else 'colliding replies'})",
-                            "fix": "connect them one at a time and give one a free id: "
-                            f"bioloidctl servo --baud {b} set-id {i} NEW --yes",
-                        }
-                    )
+                rtt: list[float] = []
+                kind, _err = probe(bus, i, tries=1, timeout=quick_timeout(b, lat, bus.timeout), rtt=rtt)
+                if kind != "silent" and kind != "ok":  # heard something: look properly before judging
+                    kind, _err = probe(bus, i, rtt=rtt)
+                if rtt:  # what this adapter adds to the wire time (return delay included)
+                    overheads.append(max(0.0, rtt[-1] - wire_s(b, 12)))
+                    lat = min(bus.timeout, 1.5 * sorted(overheads)[len(overheads) // 2])
+                found(bus, b, i, kind)
+                done += 1
+                if on_progress is not None:
+                    on_progress(done, total, b)
         finally:
             bus.close()
-        if on_progress is not None:
-            on_progress(b)
+    heard = {s["id"] for s in servos} | {d["id"] for d in dups}
+    again = [i for i in ids if i in limits and i not in heard]
+    for b in bauds if again else ():  # the patient pass: the model's ids that did not answer
+        bus = open_bus(b)
+        try:
+            for i in again:
+                kind, _err = probe(bus, i)
+                if kind != "silent":
+                    found(bus, b, i, kind)
+                    heard.add(i)
+            again = [i for i in again if i not in heard]
+        finally:
+            bus.close()
+        if not again:
+            break
     seen: dict[int, list[int]] = {}
     for s in servos:
         seen.setdefault(s["id"], []).append(s["baud"])
@@ -242,7 +286,7 @@ def doctor(
                     "baud": bs,
                     "reply": "several bauds",
                     "what": f"id {i} answers at {', '.join(map(str, bs))} bps: two servos share the id",
-                    "fix": f"give one of them a free id (servo --baud {bs[-1]} set-id {i} NEW --yes)",
+                    "fix": f"give one of them a free id: {cmd} --baud {bs[-1]} set-id {i} NEW --yes",
                 }
             )
     if model_limits:
@@ -250,6 +294,51 @@ def doctor(
     else:
         missing = []
     return {"servos": servos, "duplicates": dups, "bauds_scanned": bauds, "missing_ids": missing}
+
+
+def servo_command(port: str | None) -> str:
+    """``bioloidctl servo --port PORT`` (quoted for a shell), the start of a fix command."""
+    import shlex
+
+    return "bioloidctl servo" + (f" --port {shlex.quote(port)}" if port else "")
+
+
+def _inspected(bus: Bus, b: int, i: int, limits_deg: tuple[float, float] | None, cmd: str) -> dict[str, Any]:
+    try:
+        s = inspect(bus, i, limits_deg, cmd)
+    except BioloidError as exc:  # it answered the ping, not the reads: say so, go on
+        s = {
+            "id": i,
+            "errors": [],
+            "findings": [
+                {
+                    "severity": "error",
+                    "what": f"answers a ping but not the reads of its control table ({exc.message})",
+                    "fix": "check the cable and power; try a longer --timeout-ms",
+                }
+            ],
+        }
+    s["baud"] = b
+    if b != CM510_BAUD:
+        s["findings"].append(
+            {
+                "severity": "warning",
+                "what": f"talks at {b} bps; the CM-510/530 talks at 1 Mbps",
+                "fix": f"{cmd} --baud {b} set-baud 1000000 --ids {i} --yes",
+            }
+        )
+    return s
+
+
+def _shared_id(i: int, b: int, kind: str, cmd: str) -> dict[str, Any]:
+    return {
+        "id": i,
+        "baud": b,
+        "reply": kind,
+        "what": f"more than one servo answers id {i} at {b} bps "
+        f"({'two replies' if kind == 'double' else 'colliding replies'})",
+        "fix": f"connect them one at a time and give one a free id: {cmd} --baud {b} set-id {i} NEW --yes",
+    }
 
 
 # -- safe id and baud changes ---------------------------------------------------------------------

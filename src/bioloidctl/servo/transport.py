@@ -220,6 +220,9 @@ class TossTransport:
     def read(self, n: int, timeout: float) -> bytes:
         return self.serial.read(n, timeout)
 
+    def read_some(self, n: int, timeout: float) -> bytes:
+        return self.serial.read_some(n, timeout)
+
     def reset_input(self) -> None:
         self.serial.reset_input()
 
