@@ -173,3 +173,37 @@ def test_every_example_of_the_readme_and_commands_runs(tmp_path):
             p.terminate()
             p.wait(timeout=10)
     assert ran >= 60
+
+
+def shown_outputs(rel: str) -> list[tuple[str, list[str]]]:
+    """``$ bioloidctl …`` examples followed by the output they show (indented lines, no ``$``)."""
+    lines = (ROOT / rel).read_text(encoding="utf-8").splitlines()
+    out = []
+    for i, line in enumerate(lines):
+        if line.startswith(("    $ bioloidctl", "    $ .venv-demo/bin/bioloidctl")):
+            shown = []
+            for nxt in lines[i + 1 :]:
+                if not nxt.startswith("    ") or nxt.startswith("    $"):
+                    break
+                shown.append(nxt[4:])
+            if shown:
+                cmd = line[6:].partition(" #")[0].strip().removeprefix(".venv-demo/bin/")
+                out.append((cmd, shown))
+    return out
+
+
+@pytest.mark.parametrize("rel", ["README.md", "docs/commands.md", "docs/controller.md"])
+def test_the_output_the_docs_show_is_what_the_command_prints(rel, tmp_path):
+    """An example shown with its output prints that output now (the com table had gone stale).
+    Tables are what a terminal gets, so the example runs with --format table where it shows one;
+    whitespace is compared loosely (column widths follow the terminal)."""
+    _fixtures(tmp_path)
+    if rel == "docs/commands.md":
+        assert len(shown_outputs(rel)) >= 3
+    for cmd, shown in shown_outputs(rel):
+        if "--format" not in cmd and not cmd.startswith("bioloidctl validate"):
+            cmd += " --format table"
+        r = run(*shlex.split(cmd)[1:], cwd=tmp_path)
+        got = {" ".join(ln.split()) for ln in r.out.splitlines()} | {""}
+        for line in shown:
+            assert " ".join(line.split()) in got, (rel, cmd, line, r.out)

@@ -479,8 +479,8 @@ def export_cmd(
         p0 = pages[0]
         more = f" (+ {len(pages) - 1} linked)" if len(pages) > 1 else ""
         anims.append(animate(f"page {n} {p0.name}".strip() + more, pages))
-    if per_page:
-        seen = set()
+    if per_page:  # (a sequence of one page is that page's animation already)
+        seen = {n for n, pages in sequences if len(pages) == 1}
         for _n, pages in sequences:
             for p in pages:
                 if p.number not in seen:

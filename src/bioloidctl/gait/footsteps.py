@@ -47,7 +47,13 @@ class Plan:
 
     @property
     def distance_mm(self) -> float:
-        """The commanded displacement of the body's centre, start to end."""
+        """The commanded distance: the body's centre's path, step by step (what ``--distance``
+        asks for; on a turning walk longer than the displacement)."""
+        return float(np.hypot(*np.diff(self.centres[:, :2], axis=0).T).sum())
+
+    @property
+    def displacement_mm(self) -> float:
+        """The body's centre, start to end, in a straight line."""
         return float(np.hypot(*self.centres[-1, :2]))
 
 

@@ -93,7 +93,8 @@ def _markdown(w: Walk, s: dict[str, Any]) -> str:
     p = w.params
     rows = [
         ("steps (footfalls)", f"{s['steps']} ({s['footfalls']})"),
-        ("commanded distance", f"{s['distance_mm']:.1f} mm"),
+        ("commanded distance (path)", f"{s['distance_mm']:.1f} mm"),
+        ("commanded displacement (straight)", f"{s['displacement_mm']:.1f} mm"),
         ("pelvis travel (x, y)", "{:.1f}, {:.1f} mm".format(*s["pelvis_travel_mm"])),
         ("speed", f"{s['speed_mm_s']:.1f} mm/s"),
         ("duration", f"{s['duration_s']:.2f} s"),

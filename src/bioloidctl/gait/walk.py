@@ -481,6 +481,7 @@ def _summary(w: Walk, zmp_model: np.ndarray) -> dict[str, Any]:
         "steps": p.steps,
         "footfalls": len(w.plan.steps),
         "distance_mm": w.plan.distance_mm,
+        "displacement_mm": w.plan.displacement_mm,
         "pelvis_travel_mm": travel[:2].tolist(),
         "duration_s": float(w.t_s[-1]),
         "speed_mm_s": w.plan.distance_mm / walking_s,
