@@ -148,3 +148,125 @@ def test_packet_decode(data):
     except BioloidError:
         return
     assert P.checksum(pkt.encode()[2:-1]) == pkt.encode()[-1]
+
+
+# --- the files and numbers options take (#28) ------------------------------------------------------
+
+limit_values = st.one_of(
+    st.floats(allow_nan=True, allow_infinity=True),
+    st.integers(-(10**12), 10**12),
+    st.booleans(),
+    st.none(),
+    st.text(max_size=3),
+)
+limits_docs = st.dictionaries(
+    st.sampled_from([str(i) for i in range(0, 21)] + ["x", "-1"]),
+    st.one_of(
+        st.lists(limit_values, min_size=0, max_size=3),
+        st.fixed_dictionaries({"min_deg": limit_values, "max_deg": limit_values}),
+        limit_values,
+    ),
+    max_size=6,
+)
+
+
+@given(limits_docs)
+def test_limits_files(tmp_path_factory, doc):
+    """Whatever a limits file holds, the model takes only finite, ordered limits within the
+    servo's ±150° (a NaN limit compares false and switched the guards off), or refuses the file
+    in one line with exit code 2."""
+    import json
+
+    from bioloidctl.errors import LimitsError
+
+    f = tmp_path_factory.mktemp("lim") / "l.json"
+    f.write_text(json.dumps(doc))  # (json.dumps writes NaN and Infinity, as a user's file may)
+    try:
+        robot = model.load(None, f)
+    except BioloidError as exc:
+        assert isinstance(exc, LimitsError) and exc.exit_code == 2 and "\n" not in str(exc)
+        return
+    lim = robot.limits_deg()
+    assert np.isfinite(lim).all() and (lim[:, 0] <= lim[:, 1]).all() and (np.abs(lim) <= 150).all()
+
+
+mass_values = st.one_of(st.floats(allow_nan=True, allow_infinity=True), st.integers(-(10**9), 10**9), st.booleans())
+
+
+@given(
+    st.dictionaries(
+        st.sampled_from(["trunk", "r_foot", "l_shin", "j13", "part:3", "part:99", "nope"]),
+        st.one_of(
+            mass_values,
+            st.fixed_dictionaries(
+                {"mass_g": mass_values},
+                optional={"com_mm": st.lists(mass_values, max_size=4), "extra": st.none()},
+            ),
+        ),
+        max_size=4,
+    )
+)
+def test_masses_files(tmp_path_factory, doc):
+    """A masses file gives finite positive masses (and centres inside their links) or one line."""
+    import json
+
+    from bioloidctl.kinematics import mass_of
+
+    f = tmp_path_factory.mktemp("mass") / "m.json"
+    f.write_text(json.dumps(doc))
+    try:
+        robot = model.load(None, None, f)
+        m = mass_of(robot)
+    except BioloidError as exc:
+        assert "\n" not in str(exc)
+        return
+    assert math.isfinite(m.total_mass_g) and m.total_mass_g > 0
+    assert np.isfinite(m.com(np.zeros(len(robot.motor_ids)))).all()
+
+
+odd_numbers = st.sampled_from(
+    ["nan", "inf", "-inf", "1e308", "-1e309", "1e-320", "0", "-0", "-1", "1e9", "99999999999999999999", "0x10", "", "1_0"]
+)
+
+#: commands and the numeric option each fuzzes ({tmp}: a scratch folder)
+NUMBER_OPTIONS = [
+    (["walk", "--steps", "2", "-o", "{tmp}/w.mtn"], ["--period", "--step-length", "--foot-lift", "--rate", "--turn"]),
+    (["walk", "-o", "{tmp}/w.mtn"], ["--distance", "--steps", "--double-support", "--zmp-inset"]),
+    (["fk", "--frames", "r_foot"], ["--angles"]),
+    (["com"], ["--angles", "--tolerance", "--ground-z"]),
+    (["ik", "--chain", "r_leg"], ["--target"]),
+    (["workspace", "--chain", "r_leg", "-o", "{tmp}/ws"], ["--samples"]),
+    (["servo", "--port", "sim://", "scan"], ["--timeout-ms", "--retries", "--baud"]),
+    (["servo", "--port", "sim://", "pose", "--pose", "init"], ["--seconds"]),
+    (["sim", "pose"], ["--seconds"]),
+]
+
+
+@settings(max_examples=40)
+@given(st.sampled_from(NUMBER_OPTIONS), st.data(), odd_numbers)
+def test_number_options(tmp_path_factory, case, data, value):
+    """Every numeric option, given an odd number, runs or refuses in one line — never an
+    internal error (exit 70), a traceback or a partial file."""
+    import subprocess
+    import sys
+
+    args, options = case
+    option = data.draw(st.sampled_from(options))
+    tmp = tmp_path_factory.mktemp("num")
+    argv = [a.format(tmp=tmp) for a in args]
+    if option == "--angles":
+        value = f"15={value}"
+    elif option == "--target":
+        value = f"0 {value} -150"
+    if option in ("--timeout-ms", "--retries", "--baud") and argv[0] == "servo":
+        argv[1:1] = [option, value]
+    else:
+        argv += [option, value]
+    if argv[:2] == ["sim", "pose"]:
+        pytest.importorskip("mujoco")
+    p = subprocess.run([sys.executable, "-m", "bioloidctl", *argv], capture_output=True, text=True, timeout=120)
+    assert p.returncode in (0, 1, 2), (argv, p.returncode, p.stderr)
+    assert "Traceback" not in p.stderr and "internal error" not in p.stderr, (argv, p.stderr)
+    if p.returncode:
+        assert p.stderr.strip().count("\n") == 0 or p.stderr.count("error:") == 1, (argv, p.stderr)
+        assert not [q for q in tmp.rglob("*") if q.is_file()], (argv, "a file was written on failure")
