@@ -225,7 +225,22 @@ def test_masses_files(tmp_path_factory, doc):
 
 
 odd_numbers = st.sampled_from(
-    ["nan", "inf", "-inf", "1e308", "-1e309", "1e-320", "0", "-0", "-1", "1e9", "99999999999999999999", "0x10", "", "1_0"]
+    [
+        "nan",
+        "inf",
+        "-inf",
+        "1e308",
+        "-1e309",
+        "1e-320",
+        "0",
+        "-0",
+        "-1",
+        "1e9",
+        "99999999999999999999",
+        "0x10",
+        "",
+        "1_0",
+    ]
 )
 
 #: commands and the numeric option each fuzzes ({tmp}: a scratch folder)
