@@ -105,7 +105,7 @@ def main() -> None:
     robot = model.builtin()
     env = {k: v for k, v in os.environ.items() if k != "PYTHONDONTWRITEBYTECODE"}
     subprocess.run([sys.executable, "-m", "compileall", "-q", str(ROOT / "src" / "bioloidctl")], env=env, check=False)
-    from bioloidctl.cli.stream import jobs_default
+    from bioloidctl.records.stream import jobs_default
 
     out: dict = {"benchmark": "cli", "lines": a.lines, "ik_lines": a.ik_lines, "jobs": jobs_default()}
     with tempfile.TemporaryDirectory() as d:

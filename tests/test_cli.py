@@ -224,8 +224,8 @@ def test_fk_pipes_into_rpy_by_frame(cli):
     r = cli("rpy", "--input", "-", "--frame", "l_foot", "--format", "jsonl", input=fk)
     assert r.code == 0, r.err
     assert json.loads(r.out)["pry_deg"][2] == pytest.approx(-0.117186, abs=1e-5)
-    r = cli("rpy", "--input", "-", input=fk)
-    assert r.code == 2 and "pick one with --frame" in r.err
+    r = cli("rpy", "--input", "-", input=fk)  # a bad line of a batch: exit 1, as fk, ik and com
+    assert r.code == 1 and "stdin:1" in r.err and "pick one with --frame" in r.err
 
 
 def test_fk_to_rpy_pipeline(cli):
@@ -264,4 +264,4 @@ def test_rpy_stdin_forms(cli):
     r = cli("rpy", "--matrix", "-", "--format", "jsonl", input=" ".join(str(v) for row in m for v in row) + "\n")
     assert r.code == 0 and np.allclose(json.loads(r.out)["pry_deg"], [10, 20, 30])
     r = cli("rpy", "--matrix", "-", input="1 2 3\n")
-    assert r.code == 2 and "stdin:1: expected 9 or 16 numbers, got 3" in r.err
+    assert r.code == 1 and "stdin:1: expected 9 or 16 numbers, got 3" in r.err

@@ -11,8 +11,8 @@ import sys
 import numpy as np
 import pytest
 
-from bioloidctl.cli.plain import clean
-from bioloidctl.cli.stream import tidy
+from bioloidctl.records.plain import clean
+from bioloidctl.records.stream import tidy
 
 
 def run(args: list[str], stdin: bytes | None = None, fast: bool = True) -> subprocess.CompletedProcess:
@@ -181,7 +181,7 @@ def test_the_batch_fast_path_imports_neither_typer_nor_rich():
 def test_csv_numbers_are_reprs():
     """The block CSV writers format numbers with one encoder call and fix the few that ``repr``
     writes with an exponent: every value as ``repr`` writes it."""
-    from bioloidctl.cli.batch import repr_texts
+    from bioloidctl.records.batch import repr_texts
 
     rng = np.random.default_rng(3)
     x = np.concatenate(

@@ -14,7 +14,7 @@ import numpy as np
 import pytest
 
 from bioloidctl import model
-from bioloidctl.cli.stream import CHUNK
+from bioloidctl.records.stream import CHUNK
 
 N = 2 * CHUNK + 1500  # three blocks: the workers start
 
@@ -140,7 +140,7 @@ def test_a_bad_jobs_value_is_one_line(poses):
 def test_blocks_are_the_same_however_the_reads_end(tmp_path, monkeypatch):
     """A pipe's reads end anywhere; the blocks (and so each line's place in its batch, which can
     move a float's last bit through numpy's vector loops) must not."""
-    from bioloidctl.cli import stream
+    from bioloidctl.records import stream
 
     data = b"".join(b'{"n": %d}\n' % i for i in range(3 * CHUNK + 77)) + b"{}"
     f = tmp_path / "lines.jsonl"

@@ -117,7 +117,7 @@ pose_like = st.fixed_dictionaries(
 
 @given(st.one_of(pose_like, json_values))
 def test_pose_records(obj):
-    from bioloidctl.cli.stream import PoseParser
+    from bioloidctl.records.stream import PoseParser
 
     robot = model.builtin()
     parser = PoseParser(robot)

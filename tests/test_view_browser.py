@@ -141,7 +141,7 @@ def test_a_slider_changes_the_drawn_robot_and_the_shown_fk(served):
     before = v.shot()
     text_before = v.app.readout.content
     assert "r_foot" in v.page.inner_text("body") and "margin" in v.page.inner_text("body")
-    v.type_into("id 13", "-60")  # the right knee
+    v.type_into("id 13 r_knee", "-60")  # the right knee
     v.wait(lambda: abs(v.app.s.q[v.app.s.col(13)] + 60) < 1e-9, "the knee to follow the slider")
     v.settle()
     after = v.shot()
@@ -159,10 +159,10 @@ def test_an_out_of_limit_entry_is_refused_on_the_page(served):
     v.app.s.set_angles({13: -20.0})
     v.app.refresh()
     v.settle(500)
-    v.type_into("id 13", "-20")
+    v.type_into("id 13 r_knee", "-20")
     assert np.isfinite(v.app.s.q).all()
     # the slider is bounded by the limit: the page cannot even ask for −150°
-    v.type_into("id 13", "-150")
+    v.type_into("id 13 r_knee", "-150")
     assert v.app.s.q[v.app.s.col(13)] >= -142.0
     assert before.shape == v.app.s.q.shape
 
@@ -185,7 +185,7 @@ def test_dragging_the_foot_handle_moves_the_leg_joints(served):
 
 def test_mirror_and_named_poses_from_the_page(served):
     v = served()
-    v.type_into("id 1", "-30")
+    v.type_into("id 1 r_shoulder_swing", "-30")
     v.click("R→L")
     v.wait(lambda: v.app.s.q[v.app.s.col(2)] == 30.0, "the left shoulder to mirror the right")
     v.click("zero")
@@ -206,7 +206,7 @@ def test_play_the_walk_ready_page_then_save_a_new_step(served, tmp_path):
     end_q = v.app.editor.key_frame(len(v.app.editor.page().steps))
     assert np.allclose(v.app.s.q, end_q, atol=1e-6)
     v.tab("Pose")
-    v.type_into("id 1", "-70")
+    v.type_into("id 1 r_shoulder_swing", "-70")
     v.tab("Motion")
     v.click("insert after")
     v.type_into("Save as", str(tmp_path / "new.mtn"))
@@ -233,7 +233,7 @@ def test_with_sim_a_slider_move_reaches_the_servo_goal(served):
     v.page.get_by_text("Send the pose as it is edited").click()
     v.settle(500)
     v.tab("Pose")
-    v.type_into("id 13", "-40")
+    v.type_into("id 13 r_knee", "-40")
     from bioloidctl.ax12 import position_from_deg
 
     goal = int(position_from_deg(-40.0))
@@ -272,5 +272,5 @@ def test_a_bad_motion_file_and_a_dead_port_are_said_on_the_page(served, tmp_path
     body = v.page.inner_text("body")
     assert v.app.editor is None and v.app.link is None
     assert "does-not-exist" in body or "cannot open" in body
-    v.type_into("id 13", "-50")  # the page still works
+    v.type_into("id 13 r_knee", "-50")  # the page still works
     v.wait(lambda: v.app.s.q[v.app.s.col(13)] == -50.0, "the page to keep working")

@@ -194,3 +194,11 @@ def test_the_readout_never_writes_minus_zero():
     from bioloidctl.view.app import _one_decimal
 
     assert [_one_decimal(v) for v in (-0.04, -0.0, 0.04, -0.06, 12.34)] == ["0.0", "0.0", "0.0", "-0.1", "12.3"]
+
+
+def test_joint_sliders_name_their_joints(robot):
+    """The viewer's sliders said only "id 13": now the joint's name is beside the id."""
+    pytest.importorskip("viser")
+    from bioloidctl.view.app import slider_label
+
+    assert slider_label(robot, 13) == "id 13 r_knee" and slider_label(robot, 2) == "id 2 l_shoulder_swing"

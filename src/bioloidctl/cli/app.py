@@ -7,30 +7,10 @@ from typing import Optional
 import typer
 
 from .. import __version__
-from .fast import COMMANDS, ROOT_HELP
+from .appkit import App
+from .commands import COMMANDS, ROOT_HELP
 
 _HELP = dict(COMMANDS)
-
-
-def _no_bool_metavar() -> None:
-    """This typer prints ``<bool>`` beside every flag (``--help <bool>``): a flag takes no value,
-    so its help shows none. (A display fix only; parsing is untouched.)"""
-    from typer import core
-
-    show = core.TyperOption.display_type
-    if getattr(show, "_bioloidctl", False):
-        return
-
-    def display_type(self, ctx):
-        if getattr(self, "is_flag", False):
-            return ""
-        return show(self, ctx)
-
-    display_type._bioloidctl = True  # type: ignore[attr-defined]
-    core.TyperOption.display_type = display_type  # type: ignore[method-assign]
-
-
-_no_bool_metavar()
 
 
 def _version(value: bool) -> None:
@@ -72,7 +52,7 @@ def make_app(only: str | None = None) -> typer.Typer:
     ik …`` imports the ik module, not the other twelve: ~0.2 s less to start)."""
     import importlib
 
-    app = typer.Typer(
+    app = App(
         name="bioloidctl",
         help=ROOT_HELP,
         add_completion=True,
@@ -141,10 +121,3 @@ def __getattr__(name: str):
         globals()["app"] = full = make_app()
         return full
     raise AttributeError(name)
-
-
-def main() -> None:
-    """The entry point (the start-up fast path first: :mod:`.fast`)."""
-    from .fast import main as fast_main
-
-    fast_main()

@@ -40,9 +40,9 @@ def com_command(
     ground_z: Optional[float] = typer.Option(
         None, "--ground-z", help="The ground is the plane z = this in the world frame (mm; default: the lowest sole)."
     ),
-    fmt: Optional[Format] = typer.Option(
-        None, "--format", help="Output format (default: table on a terminal, jsonl in a pipe or file)."
-    ),
+    fmt: Optional[Format] = opt.option("fk.format"),
+    keep_going: bool = opt.option("fk.keep_going", False),
+    jobs: Optional[int] = opt.JobsOpt,
 ) -> None:
     """Centre of mass of the whole robot, the feet on the ground, the support polygon and the
     static margin (signed distance of the CoM's ground projection to the polygon; > 0 inside).
@@ -67,7 +67,14 @@ def com_command(
     if input is not None:
         if angles is not None or positions is not None or pose is not None:
             raise UsageError("--input cannot be combined with --angles, --positions or --pose")
-        _stream(robot, input, relative_to, tolerance, ground_z, fmt)
+        if fmt is Format.table:
+            _stream(robot, input, relative_to, tolerance, ground_z, fmt)
+            return
+        from ..records.batch import com_batch
+
+        code = com_batch(robot, input, relative_to, tolerance, ground_z, fmt.value, keep_going, jobs)
+        if code:
+            raise typer.Exit(code)
         return
     q, labels, batch = opt.poses(robot, angles, positions, pose, input)
     for v in posemod.limit_violations(robot, q):
@@ -158,7 +165,7 @@ def _stream(robot, source: str, relative_to, tolerance, ground_z, fmt) -> None:
     stops the batch there (exit 1) after the lines before it."""
     import sys
 
-    from . import stream as S
+    from ..records import stream as S
 
     parser = S.PoseParser(robot)
     lw = S.LimitWarnings(robot, warn)

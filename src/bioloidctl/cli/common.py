@@ -5,9 +5,7 @@ from __future__ import annotations
 import contextlib
 import functools
 import json
-import math
 import os
-import re
 import sys
 from collections.abc import Callable, Iterable, Iterator
 from enum import Enum
@@ -16,9 +14,18 @@ from typing import Any, TypeVar
 import typer
 from rich.console import Console
 
-from ..errors import BioloidError, InputError, UsageError
+from ..errors import BioloidError
 from ..optional import interrupted
-from .plain import clean, open_input, parse_id_values, parse_list, silence_stdout  # noqa: F401  (re-exported)
+from ..records.plain import (  # noqa: F401  (re-exported)
+    clean,
+    open_input,
+    parse_id_values,
+    parse_json_line,
+    parse_list,
+    parse_numbers,
+    read_lines,
+    silence_stdout,
+)
 
 F = TypeVar("F", bound=Callable[..., Any])
 
@@ -100,50 +107,6 @@ def handle_errors(fn: F) -> F:
 
 # --- parsing -----------------------------------------------------------------------------------
 
-_NUM = re.compile(r"[,\s]+")
-
-
-def parse_numbers(text: str, what: str, counts: Iterable[int] | None = None) -> list[float]:
-    """``"1 2, 3"`` → floats; checks the count when ``counts`` is given."""
-    toks = [t for t in _NUM.split(text.strip()) if t]
-    vals = []
-    for t in toks:
-        try:
-            v = float(t)
-        except ValueError:
-            raise UsageError(f"{t!r} is not a number", where=what) from None
-        if not math.isfinite(v):
-            raise UsageError(f"{t!r} is not finite", where=what)
-        vals.append(v)
-    if counts is not None:
-        allowed = list(counts)
-        if len(vals) not in allowed:
-            want = " or ".join(map(str, allowed))
-            raise UsageError(f"expected {want} numbers, got {len(vals)}", where=what)
-    return vals
-
-
-def read_lines(source: str) -> Iterator[tuple[int, str]]:
-    """``(line number, text)`` of non-blank lines of a file or ``-`` (stdin)."""
-    where = "stdin" if source == "-" else source
-    fh = open_input(source)
-    try:
-        for i, line in enumerate(fh, 1):
-            if line.strip():
-                yield i, line
-    except UnicodeDecodeError:
-        raise InputError("not UTF-8 text", where=where) from None
-    finally:
-        if source != "-":
-            fh.close()
-
-
-def parse_json_line(line: str, where: str) -> Any:
-    try:
-        return json.loads(line)
-    except json.JSONDecodeError as exc:
-        raise InputError(f"not valid JSON ({exc.msg} at column {exc.colno})", where=where) from None
-
 
 # --- rendering ---------------------------------------------------------------------------------
 
@@ -159,7 +122,7 @@ def emit_jsonl(objs: Iterable[Any]) -> None:
 
 
 def emit_csv(header: list[str], rows: Iterable[list[Any]], with_header: bool = True) -> None:
-    from .fast import csv_text
+    from ..records.encode import csv_text
 
     sys.stdout.write(csv_text(header, list(rows), with_header))
 

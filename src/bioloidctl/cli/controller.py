@@ -10,9 +10,10 @@ from typing import Optional
 import typer
 
 from ..errors import UsageError
+from .appkit import App
 from .common import InfoFormat, emit_json, err_console, handle_errors, serve_until_stopped, stdout_console, warn
 
-controller_app = typer.Typer(
+controller_app = App(
     help="The CM-510/530 controller over its serial cable: info, upload, download, play, stop, terminal, emulate.",
     no_args_is_help=True,
     context_settings={"help_option_names": ["-h", "--help"]},

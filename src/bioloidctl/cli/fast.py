@@ -8,8 +8,12 @@ pipeline pays that per process, so the calls that need none of it are served her
 * ``--version``;
 * ``fk`` with a single pose (``--pose``, ``--angles``, ``--positions``, ``--frames``,
   ``--relative-to``, ``--model``, ``--limits``, ``--strict``) to JSON, JSON Lines or CSV — numpy and
-  the model only, through the same functions as the typer command (:func:`fk_records`), so the
-  bytes are the same.
+  the model only, through the same functions as the typer command
+  (:func:`bioloidctl.records.encode.fk_records`), so the bytes are the same; and ``fk``/``ik``
+  ``--input`` batches to JSON Lines (:mod:`bioloidctl.records.batch`).
+
+The options read here are declared once, in :data:`.commands.OPTIONS`, which the typer commands
+read too.
 
 Anything else — another command or option, a table for a terminal, any error — goes to the typer
 app (:mod:`.app`), which then does all the work: an error message is always the typer path's own.
@@ -22,71 +26,23 @@ import os
 import sys
 from typing import Any
 
-#: every command: (name, one-line help). The typer app registers these names with these helps.
-COMMANDS: tuple[tuple[str, str], ...] = (
-    ("info", "Show a model: motors, limits, mirror pairs, lengths, frames, masses."),
-    ("validate", "Check an .rbt file: every problem with its line."),
-    ("fk", "Forward kinematics: the pose of named frames (position mm, pitch-roll-yaw deg, 4×4)."),
-    ("ik", "Inverse kinematics: joint angles that put a frame at a target (closed form or numeric)."),
-    ("rpy", "Pitch-roll-yaw angles of a rotation, or the rotation of pitch-roll-yaw angles."),
-    ("com", "Centre of mass, feet on the ground, support polygon and static margin."),
-    ("convert", "The posed robot as GLB/glTF, VRML97, PNG, URDF or MuJoCo MJCF."),
-    ("workspace", "Sample a chain within its joint limits: where its end frame reaches."),
-    ("walk", "Generate a walk (ZMP preview control): JSON Lines, .mtn pages, GLB, a report."),
-    ("view", "The robot in the browser: pose editor, IK handles, motions, live servos."),
-    ("servo", "Drive AX-12 servos (Dynamixel Protocol 1.0), or emulate a bus."),
-    ("controller", "The CM-510/530: info, upload and download motion pages, play, terminal, emulate."),
-    ("ports", "The serial ports and what answers on each (a controller, servos)."),
-    ("motion", "RoboPlus .mtn motion files and CM-510 images: info, validate, fk, edit, play, export, convert."),
-    ("sim", "Physics simulation (MuJoCo): hold a pose or play a page; does it fall?"),
-)
-ROOT_HELP = "Models, kinematics, workspaces, 3-D conversion, motions and servos of the Bioloid Premium type A."
-
-
-def root_help() -> str:
-    w = max(len(n) for n, _ in COMMANDS)
-    lines = [
-        "Usage: bioloidctl [OPTIONS] COMMAND [ARGS]...",
-        "",
-        ROOT_HELP,
-        "",
-        "Options:",
-        "  --version             Print the version.",
-        "  --install-completion  Install completion for the current shell.",
-        "  --show-completion     Show completion for the current shell, to copy it or customize the installation.",
-        "  -h, --help            Show this message and exit.",
-        "",
-        "Commands:",
-    ]
-    lines += [f"  {n.ljust(w)}  {h}" for n, h in COMMANDS]
-    lines += ["", "Every command has --help (bioloidctl fk --help). Also python -m bioloidctl …"]
-    return "\n".join(lines) + "\n"
-
+from .commands import COMMANDS, ROOT_HELP, parser_table, root_help  # noqa: F401  (re-exported)
 
 # -- fk ------------------------------------------------------------------------------------------
-#: the options fk's single pose and its batch share, then each one's own
-_FK_COMMON = {
-    "--frames": "frames",
-    "-f": "frames",
-    "--relative-to": "relative_to",
-    "-r": "relative_to",
-    "--format": "fmt",
-    "--model": "model",
-    "-m": "model",
-    "--limits": "limits",
-}
-_FK_VALUE = {
-    "--pose": "pose",
-    "--angles": "angles",
-    "-a": "angles",
-    "--positions": "positions",
-    "-p": "positions",
-    **_FK_COMMON,
-}
-_FK_FLAG = {"--strict": "strict"}
-CSV_HEADER = ["pose", "frame", "relative_to", "x_mm", "y_mm", "z_mm", "pitch_deg", "roll_deg", "yaw_deg"] + [
-    f"r{i}{j}" for i in range(1, 4) for j in range(1, 4)
-]
+#: fk's single pose: the options served here (key in :data:`.commands.OPTIONS` → parameter)
+_FK_VALUE, _FK_FLAG = parser_table(
+    {
+        "pose": "pose",
+        "angles": "angles",
+        "positions": "positions",
+        "fk.frames": "frames",
+        "fk.relative_to": "relative_to",
+        "fk.format": "fmt",
+        "model": "model",
+        "limits": "limits",
+        "fk.strict": "strict",
+    }
+)
 
 
 def _parse(args: list[str], values: dict[str, str] = _FK_VALUE, flags: dict[str, str] = _FK_FLAG):
@@ -119,75 +75,6 @@ def _parse(args: list[str], values: dict[str, str] = _FK_VALUE, flags: dict[str,
     return out
 
 
-def frame_record(ref: str, T) -> dict[str, Any]:
-    """The JSON object of one frame pose ``T`` (4×4) relative to ``ref``."""
-    import numpy as np
-
-    from ..kinematics import matrix_to_pry
-
-    return {"relative_to": ref, "position_mm": T[:3, 3], "pry_deg": np.degrees(matrix_to_pry(T)), "matrix": T}
-
-
-def fk_records(robot, q, names: list[str] | None, relative_to: str | None):
-    """``(frame order, fk result, record(i))`` of poses ``q (N, n)``: what ``fk`` writes."""
-    from .. import kinematics
-
-    result = kinematics.fk(robot, q, names, relative_to)
-    order = list(result)
-    ids = robot.motor_ids
-
-    def record(i: int) -> dict[str, Any]:
-        return {
-            "frames": {n: frame_record(result[n][0], result[n][1][i]) for n in order},
-            "angles_deg": {str(m): float(q[i, j]) for j, m in enumerate(ids)},
-        }
-
-    return order, result, record
-
-
-def csv_rows(q, order, result) -> list[list[Any]]:
-    import numpy as np
-
-    from ..kinematics import matrix_to_pry
-
-    rows = []
-    for i in range(len(q)):
-        for n in order:
-            ref, T = result[n][0], result[n][1][i]
-            pry = np.degrees(matrix_to_pry(T))
-            rows.append([i, n, ref, *T[:3, 3], *pry, *T[:3, :3].reshape(9)])
-    return rows
-
-
-def csv_text(header: list[str], rows: list[list[Any]], with_header: bool = True) -> str:
-    import csv
-    import io
-
-    buf = io.StringIO()
-    w = csv.writer(buf, lineterminator="\n")
-    if with_header:
-        w.writerow(header)
-    for r in rows:
-        w.writerow([csv_cell(v) for v in r])
-    return buf.getvalue()
-
-
-def csv_cell(v: Any) -> Any:
-    """A CSV cell as the JSON says it: floats in full (``repr``), booleans ``true``/``false``,
-    ``None`` empty."""
-    from .plain import clean
-
-    if isinstance(v, (bool,)) or getattr(getattr(v, "dtype", None), "kind", "") == "b":
-        return "true" if v else "false"
-    if v is None:
-        return ""
-    return repr(clean(v)) if _is_float(v) else v
-
-
-def _is_float(v: Any) -> bool:
-    return isinstance(v, float) or getattr(getattr(v, "dtype", None), "kind", "") == "f"
-
-
 def _terminal() -> bool:
     """Whether stdout is a terminal (where the commands default to a table)."""
     try:
@@ -213,7 +100,8 @@ def _fk(args: list[str]) -> bool:
     from .. import model as model_pkg
     from ..errors import BioloidError
     from ..model import pose as posemod
-    from .plain import clean, parse_id_values, parse_list, silence_stdout
+    from ..records import encode
+    from ..records.plain import clean, parse_id_values, parse_list, silence_stdout
 
     try:
         warnings: list[str] = []
@@ -226,9 +114,9 @@ def _fk(args: list[str]) -> bool:
         if violations and opts.get("strict"):
             return False  # the error is the typer path's to say
         warnings += [f"pose: {v.message()}" for v in violations]
-        order, result, record = fk_records(robot, q, parse_list(opts.get("frames")), opts.get("relative_to"))
+        order, result, record = encode.fk_records(robot, q, parse_list(opts.get("frames")), opts.get("relative_to"))
         if fmt == "csv":
-            text = csv_text(CSV_HEADER, csv_rows(q, order, result))
+            text = encode.csv_text(encode.CSV_HEADER, encode.csv_rows(q, order, result))
         else:
             text = json.dumps(clean(record(0)), ensure_ascii=False) + "\n"
     except (BioloidError, OSError, ValueError):
@@ -244,32 +132,35 @@ def _fk(args: list[str]) -> bool:
 
 
 # -- fk/ik --input to JSON Lines: the batch run by :mod:`.batch`, without typer's option parsing --
-#: command → ({option: parameter}, {flag: parameter})
+#: command → ({option: parameter}, {flag: parameter}) of its --input batch served here
 _BATCH: dict[str, tuple[dict[str, str], dict[str, str]]] = {
-    "fk": (
-        {"--input": "input", "-i": "input", **_FK_COMMON, "--jobs": "jobs", "-j": "jobs"},
-        {"--strict": "strict", "--keep-going": "keep_going"},
-    ),
-    "ik": (
+    "fk": parser_table(
         {
-            "--chain": "chain",
-            "-c": "chain",
-            "--frame": "frame",
-            "-f": "frame",
-            "--relative-to": "relative_to",
-            "-r": "relative_to",
-            "--input": "input",
-            "-i": "input",
-            "--seed": "seed",
-            "--solver": "solver",
-            "--format": "fmt",
-            "--model": "model",
-            "-m": "model",
-            "--limits": "limits",
-            "--jobs": "jobs",
-            "-j": "jobs",
-        },
-        {"--all": "all_solutions"},
+            "input": "input",
+            "fk.frames": "frames",
+            "fk.relative_to": "relative_to",
+            "fk.format": "fmt",
+            "model": "model",
+            "limits": "limits",
+            "jobs": "jobs",
+            "fk.strict": "strict",
+            "fk.keep_going": "keep_going",
+        }
+    ),
+    "ik": parser_table(
+        {
+            "ik.chain": "chain",
+            "ik.frame": "frame",
+            "ik.relative_to": "relative_to",
+            "ik.input": "input",
+            "ik.seed": "seed",
+            "ik.solver": "solver",
+            "ik.format": "fmt",
+            "model": "model",
+            "limits": "limits",
+            "jobs": "jobs",
+            "ik.all": "all_solutions",
+        }
     ),
 }
 
@@ -306,7 +197,7 @@ def _batch(name: str, args: list[str]) -> bool:
         return False  # typer's path says it (and prints the warnings once)
     if run is None:
         return False
-    from .batch import warn
+    from ..records.batch import warn
 
     for w in warnings:
         warn(w)
@@ -321,8 +212,8 @@ def _batch_setup(name: str, got: dict[str, Any], warn):
     function that runs it and returns its exit code; ``None``: not a case served here."""
     from .. import kinematics
     from .. import model as model_pkg
-    from . import batch
-    from .plain import parse_list
+    from ..records import batch
+    from ..records.plain import parse_list
 
     robot = model_pkg.load(got.get("model"), got.get("limits"), None, warn)
     tree = kinematics.tree_of(robot)
@@ -370,7 +261,7 @@ def _guarded(run) -> int:
         sys.stderr.write(f"error: {exc}\n")
         return exc.exit_code
     except BrokenPipeError:
-        from .plain import silence_stdout
+        from ..records.plain import silence_stdout
 
         silence_stdout()
         return 0
@@ -462,4 +353,4 @@ def main() -> None:
         raise SystemExit(70) from None
 
 
-__all__ = ["COMMANDS", "main", "serve_fast", "fk_records", "frame_record", "root_help"]
+__all__ = ["COMMANDS", "main", "serve_fast", "root_help"]

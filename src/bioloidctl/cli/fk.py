@@ -6,13 +6,12 @@ from pathlib import Path
 from typing import Optional
 
 import numpy as np
-import typer
 from rich.table import Table
 
 from .. import kinematics
 from ..errors import JointLimitError, UsageError
 from ..model import pose as posemod
-from . import fast
+from ..records import encode
 from . import options as opt
 from .common import (
     Format,
@@ -26,8 +25,8 @@ from .common import (
     warn,
 )
 
-CSV_HEADER = fast.CSV_HEADER
-frame_record = fast.frame_record
+CSV_HEADER = encode.CSV_HEADER
+frame_record = encode.frame_record
 
 
 @handle_errors
@@ -38,19 +37,11 @@ def fk_command(
     positions: Optional[str] = opt.PositionsOpt,
     pose: Optional[str] = opt.PoseOpt,
     input: Optional[str] = opt.InputOpt,
-    frames: Optional[str] = typer.Option(
-        None, "--frames", "-f", help="Comma-separated frames (default: all named frames). Also j<id>, part:<k>, world."
-    ),
-    relative_to: Optional[str] = typer.Option(
-        None, "--relative-to", "-r", help="Reference frame (default: torso for arm frames, pelvis for leg frames)."
-    ),
-    fmt: Optional[Format] = typer.Option(
-        None, "--format", help="Output format (default: table on a terminal, jsonl in a pipe or file)."
-    ),
-    strict: bool = typer.Option(False, "--strict", help="Make a pose outside the joint limits an error."),
-    keep_going: bool = typer.Option(
-        False, "--keep-going", help="--input: write a bad line as an error record and go on (exit 1 at the end)."
-    ),
+    frames: Optional[str] = opt.option("fk.frames"),
+    relative_to: Optional[str] = opt.option("fk.relative_to"),
+    fmt: Optional[Format] = opt.option("fk.format"),
+    strict: bool = opt.option("fk.strict", False),
+    keep_going: bool = opt.option("fk.keep_going", False),
     jobs: Optional[int] = opt.JobsOpt,
 ) -> None:
     """Forward kinematics: the pose (position mm, pitch-roll-yaw deg, 4×4) of named frames.
@@ -79,7 +70,7 @@ def fk_command(
             raise JointLimitError(f"{labels[v.index]}: {v.message()}{more}")
         for v in violations:
             warn(f"{labels[v.index]}: {v.message()}")
-    order, result, record = fast.fk_records(robot, q, parse_list(frames), relative_to)
+    order, result, record = encode.fk_records(robot, q, parse_list(frames), relative_to)
 
     if fmt is Format.json:
         if batch:
@@ -89,7 +80,7 @@ def fk_command(
     elif fmt is Format.jsonl:
         emit_jsonl(record(i) for i in range(len(q)))
     elif fmt is Format.csv:
-        emit_csv(CSV_HEADER, fast.csv_rows(q, order, result))
+        emit_csv(CSV_HEADER, encode.csv_rows(q, order, result))
     else:
         table = Table(show_edge=False, header_style="bold")
         cols = (["pose"] if batch else []) + ["frame", "rel. to", "x mm", "y mm", "z mm", "pitch°", "roll°", "yaw°"]
@@ -118,8 +109,8 @@ def _stream(
     processes when the batch is long (:func:`.stream.run_blocks`)."""
     import typer as _typer
 
-    from . import stream as S
-    from .batch import csv_block, fk_computed
+    from ..records import stream as S
+    from ..records.batch import csv_block, fk_computed
 
     parser = S.PoseParser(robot)
     tree = kinematics.tree_of(robot)
@@ -127,7 +118,7 @@ def _stream(
     for n in order:
         tree.frame(n)  # an unknown frame fails before any line is read
     if fmt is Format.jsonl:
-        from .batch import fk_jsonl
+        from ..records.batch import fk_jsonl
 
         code = fk_jsonl(robot, source, order, relative_to, strict, keep_going, jobs, parser)
         if code:

@@ -13,8 +13,8 @@ from ..errors import BioloidError, InputError, UsageError
 from ..kinematics import tree_of
 from ..kinematics.solve import LEG_IDS, IKPlan, closed_form_serves, legs_record, walk_legs
 from ..kinematics.targets import target as make_target
+from ..records.batch import ik_seed
 from . import options as opt
-from .batch import ik_seed
 from .common import (
     Format,
     clean,
@@ -33,15 +33,9 @@ from .common import (
 
 @handle_errors
 def ik_command(
-    chain: str = typer.Option(
-        ..., "--chain", "-c", help="r_leg, l_leg, r_arm, l_arm, legs (walking helper), or FRAME:FRAME."
-    ),
-    frame: Optional[str] = typer.Option(
-        None, "--frame", "-f", help="End frame (legs: r_foot or r_ankle; arms: r_hand)."
-    ),
-    relative_to: Optional[str] = typer.Option(
-        None, "--relative-to", "-r", help="Frame the target is given in (default: pelvis for legs, torso for arms)."
-    ),
+    chain: str = opt.option("ik.chain", ...),
+    frame: Optional[str] = opt.option("ik.frame"),
+    relative_to: Optional[str] = opt.option("ik.relative_to"),
     target: Optional[str] = typer.Option(None, "--target", "-t", help='Target position "x y z" (mm).'),
     pry: Optional[str] = typer.Option(
         None, "--pry", help='Target orientation "pitch roll yaw" (deg). Legs default: 0 0 0.'
@@ -52,22 +46,13 @@ def ik_command(
         None, "--swing-pry", help='legs: swing-foot "pitch roll yaw" (default 0 0 0).'
     ),
     support: str = typer.Option("r_foot", "--support", help="legs: the support foot, r_foot or l_foot."),
-    input: Optional[str] = typer.Option(
-        None,
-        "--input",
-        "-i",
-        help='Batch, JSON Lines: {"position_mm": [...], "pry_deg": [...]}, {"matrix": ...}, or fk output; - = stdin.',
-    ),
-    all_solutions: bool = typer.Option(False, "--all", help="List every in-limit branch (best first)."),
-    seed: Optional[str] = typer.Option(
-        None, "--seed", help='Reference pose that orders the branches: init (default), zero, or "7=-45,13=-30".'
-    ),
-    solver: str = typer.Option("auto", "--solver", help="auto (closed form where it exists), closed, numeric."),
+    input: Optional[str] = opt.option("ik.input"),
+    all_solutions: bool = opt.option("ik.all", False),
+    seed: Optional[str] = opt.option("ik.seed"),
+    solver: str = opt.option("ik.solver", "auto"),
     model: Optional[Path] = opt.ModelOpt,
     limits: Optional[Path] = opt.LimitsOpt,
-    fmt: Optional[Format] = typer.Option(
-        None, "--format", help="Output format (default: table on a terminal, jsonl in a pipe or file)."
-    ),
+    fmt: Optional[Format] = opt.option("ik.format"),
     jobs: Optional[int] = opt.JobsOpt,
 ) -> None:
     """Inverse kinematics: joint angles (and AX-12 positions) that put a frame at a target.
@@ -117,7 +102,7 @@ def ik_command(
                 None,
                 "--target",
             )
-        from .batch import solve
+        from ..records.batch import solve
 
         records, errors = solve(plan, [(T, has_rot, plan.relative_to)], ["target"], {}, q_seed, leg, all_solutions)
         _render(records, ["target"], plan.ids, fmt, False, all_solutions, errors)
@@ -129,8 +114,8 @@ def _stream(plan, source: str, q_seed, leg: bool, all_solutions: bool, fmt: Form
     """A JSON Lines batch of targets, 8192 lines at a time (:mod:`.stream`): flat memory, input
     order; a bad line is an ``{"error": …}`` record in its place, exit 1 at the end."""
     from ..kinematics.targets import TargetBatch
-    from . import stream as S
-    from .batch import ik_csv_chunk, ik_fast, ik_jsonl, ik_parser, say_errors, solve, targets_of
+    from ..records import stream as S
+    from ..records.batch import ik_csv_chunk, ik_fast, ik_jsonl, ik_parser, say_errors, solve, targets_of
 
     if fmt is Format.jsonl:
         code = ik_jsonl(plan, source, q_seed, leg, all_solutions, jobs)
@@ -188,7 +173,7 @@ def _render(records, labels, ids, fmt, batch, all_solutions, errors, header: boo
     elif fmt is Format.jsonl:
         emit_jsonl(records)
     elif fmt is Format.csv:
-        from .batch import ik_csv_header, ik_csv_rows
+        from ..records.batch import ik_csv_header, ik_csv_rows
 
         emit_csv(ik_csv_header(ids), ik_csv_rows(records, ids, all_solutions, offset), with_header=header)
     else:

@@ -11,13 +11,13 @@ from typing import Any, Optional
 import numpy as np
 import typer
 
-from .. import kinematics
 from ..ax12 import deg_from_position
 from ..errors import JointLimitError, ServoError, UsageError
 from ..kinematics import balance
 from ..motion import check as checkmod
 from ..motion import mtn, playback, timing
 from . import options as opt
+from .appkit import App
 from .common import (
     Format,
     InfoFormat,
@@ -31,7 +31,7 @@ from .common import (
     warn,
 )
 
-motion_app = typer.Typer(
+motion_app = App(
     help="RoboPlus .mtn motion files (and .lst play lists): info, validate, fk, play, export.",
     no_args_is_help=True,
     context_settings={"help_option_names": ["-h", "--help"]},
@@ -204,92 +204,21 @@ def fk_cmd(
 
 
 def _fk_page(path, m, robot, page: int, frames, relative_to, rate, follow, plot, fmt, start_page, header=True):
-    m.page(page)  # "no page N" before anything else
-    pages, loops = playback.sequence(m, page, follow)
-    if not any(p.steps for p in pages):
-        raise UsageError(f"page {page} has no steps", where=str(path))
-    if loops and start_page is None:
+    from ..motion.trace import trace
+
+    tr = trace(robot, m, page, parse_list(frames), relative_to, rate, follow, where=str(path))
+    if tr.loops and start_page is None:
         err_console.print(f"note: page {page}'s links loop; each page is played once", markup=False)
-    segs = playback.schedule(pages, lead_in=True)  # lasts what motion info says
-    t, pos, pg, st = playback.sample(segs, rate)
-    q = playback.model_angles(robot.motor_ids, pos)
-    names = parse_list(frames) or ["r_foot", "l_foot"]
-    corner_names = [f"{s}_foot_p{i}" for s in ("r", "l") for i in range(1, 5)]
-    res = kinematics.fk(robot, q, names, relative_to if relative_to else None)
-    bal = None
-    if balance.available(kinematics.tree_of(robot), kinematics.mass_of(robot)):
-        bal = balance.trajectory(kinematics.tree_of(robot), kinematics.mass_of(robot), t, q)
     if plot:
-        in_r = kinematics.fk(robot, q, corner_names, "r_foot")
-        in_l = kinematics.fk(robot, q, corner_names, "l_foot")
         from ..motion.plot import feet_plot
 
-        feet_plot(
-            plot,
-            t,
-            {n: in_r[n][1][:, :3, 3] for n in corner_names},
-            {n: in_l[n][1][:, :3, 3] for n in corner_names},
-            f"{path.name} page {page}",
-            bal,
-        )
-    pry = {n: np.degrees(kinematics.matrix_to_pry(res[n][1])) for n in names}
+        in_r, in_l = tr.feet_corners()
+        feet_plot(plot, tr.t_s, in_r, in_l, f"{path.name} page {page}", tr.balance)
     if fmt is Format.csv:
-        rows = []
-        extra = ["com_x_mm", "com_y_mm", "com_z_mm", "zmp_x_mm", "zmp_y_mm", "margin_mm", "zmp_margin_mm"]
-        for k in range(len(t)):
-            more = []
-            if bal is not None:
-                more = [*bal.com[k], *bal.zmp[k, :2], bal.margin_mm[k], bal.zmp_margin_mm[k]]
-                more = ["" if isinstance(v, float) and np.isnan(v) else v for v in more]
-            for n in names:
-                T = res[n][1][k]
-                lead = [start_page] if start_page is not None else []
-                rows.append([*lead, t[k], pg[k], st[k], n, res[n][0], *T[:3, 3], *pry[n][k], *more])
-        emit_csv(
-            (["start_page"] if start_page is not None else [])
-            + [
-                "t_s",
-                "page",
-                "step",
-                "frame",
-                "relative_to",
-                "x_mm",
-                "y_mm",
-                "z_mm",
-                "pitch_deg",
-                "roll_deg",
-                "yaw_deg",
-            ]
-            + (extra if bal is not None else []),
-            rows,
-            with_header=header,
-        )
+        head, rows = tr.csv(start_page)
+        emit_csv(head, rows, with_header=header)
         return
-
-    def record(k: int) -> dict[str, Any]:
-        rec: dict[str, Any] = {
-            **({"start_page": start_page} if start_page is not None else {}),
-            "t_s": float(t[k]),
-            "page": int(pg[k]),
-            "step": int(st[k]),
-            "frames": {
-                n: {"relative_to": res[n][0], "position_mm": res[n][1][k, :3, 3], "pry_deg": pry[n][k]} for n in names
-            },
-        }
-        if bal is not None:
-            m, zm = bal.margin_mm[k], bal.zmp_margin_mm[k]
-            rec.update(
-                {
-                    "com_mm": bal.com[k],
-                    "zmp_mm": bal.zmp[k],
-                    "margin_mm": None if np.isnan(m) else float(m),
-                    "zmp_margin_mm": None if np.isnan(zm) else float(zm),
-                    "support": bal.support.feet_in_contact(k),
-                }
-            )
-        return rec
-
-    recs = (record(k) for k in range(len(t)))
+    recs = tr.records(start_page)
     if fmt is Format.json:
         emit_json(list(recs))
     elif fmt is Format.jsonl:
@@ -297,6 +226,7 @@ def _fk_page(path, m, robot, page: int, frames, relative_to, rate, follow, plot,
     else:
         from rich.table import Table
 
+        names = list(tr.frames)
         tb = Table(show_edge=False, header_style="bold")
         for c in ["t s", "page", "step"] + [f"{n} {a}" for n in names for a in ("x", "y", "z")]:
             tb.add_column(c, justify="right")
@@ -423,7 +353,9 @@ def export_cmd(
     follow: bool = typer.Option(True, "--follow/--no-follow", help="Also the pages linked by next (once each)."),
     per_page: bool = typer.Option(False, "--per-page", help="Also one animation per page played, named by page."),
     fixed_base: bool = typer.Option(
-        False, "--fixed-base", help="Keep the torso fixed in the air (default: the stance foot stays planted)."
+        False,
+        "--fixed-base",
+        help="Keep the torso fixed in the air (default: the stance foot stays planted).",
     ),
     markers: str = typer.Option("none", "--markers", help="frames,joints (they move with the parts) or none."),
     model: Optional[Path] = opt.ModelOpt,
@@ -435,7 +367,7 @@ def export_cmd(
     foot — unless --fixed-base; --per-page adds one animation per page played."""
     import math
 
-    from ..kinematics import balance, mass_of, tree_of
+    from ..kinematics import mass_of, tree_of
     from ..scene import gltf
     from ..scene.animate import joint_animation, with_root_motion
     from ..scene.compose import compose

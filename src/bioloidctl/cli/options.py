@@ -12,35 +12,25 @@ from .. import model as model_pkg
 from ..errors import UsageError
 from ..model import pose as posemod
 from ..model.robot import Robot
+from .commands import OPTIONS
 from .common import parse_id_values, parse_json_line, read_lines
 
-ModelOpt = typer.Option(
-    None, "--model", "-m", help="Robot .rbt file (default: the built-in Premium type A).", show_default=False
-)
-LimitsOpt = typer.Option(
-    None, "--limits", help='Joint-limit overrides, JSON {"15": [-23, 99], …} (degrees).', show_default=False
-)
-MassesOpt = typer.Option(
-    None,
-    "--masses",
-    help='Link or part masses, JSON {"trunk": 700, "r_foot": 40} (grams; or {"mass_g", "com_mm"}).',
-    show_default=False,
-)
-AnglesOpt = typer.Option(
-    None, "--angles", "-a", help='Joint angles in degrees, "1=-45,8=45" (other ids: from --pose, else 0).'
-)
-PositionsOpt = typer.Option(
-    None, "--positions", "-p", help='AX-12 positions, "1=205,2=818" (other ids: from --pose, else 512).'
-)
-PoseOpt = typer.Option(None, "--pose", help="A named pose: init or zero; --angles/--positions override its ids.")
-JobsOpt = typer.Option(
-    None,
-    "--jobs",
-    "-j",
-    min=1,
-    help="--input as JSON Lines: worker processes for a long batch (default: $BIOLOIDCTL_JOBS or the CPUs, at most 4; "
-    "1: this process only). Same output, same order.",
-)
+
+def option(key: str, default=None, **kw) -> typer.models.OptionInfo:
+    """The typer option of :data:`.commands.OPTIONS` ``[key]`` (its names and help: the one
+    declaration the start-up fast path reads too), with this command's ``default``."""
+    o = OPTIONS[key]
+    return typer.Option(default, *o.names, help=o.help, **kw)
+
+
+ModelOpt = option("model", show_default=False)
+LimitsOpt = option("limits", show_default=False)
+MassesOpt = option("masses", show_default=False)
+AnglesOpt = option("angles")
+PositionsOpt = option("positions")
+PoseOpt = option("pose")
+JobsOpt = option("jobs", min=1)
+InputOpt = option("input")
 
 
 def _check_baud(value: int | None) -> int | None:
@@ -56,11 +46,6 @@ def baud_option(default: int = 1_000_000, help: str = "Baud rate.") -> typer.mod
     """``--baud``/``-b``: the one declaration every command's baud option uses (checked when
     parsed: 0 or a negative rate is a usage error, not a port that never answers)."""
     return typer.Option(default, "--baud", "-b", help=help, callback=_check_baud)
-
-
-InputOpt = typer.Option(
-    None, "--input", "-i", help='Batch of poses, JSON Lines ({"angles_deg": {...}} or {"positions": {...}}); - = stdin.'
-)
 
 
 def load_model(path: Optional[Path], limits: Optional[Path], masses: Optional[Path] = None) -> Robot:

@@ -7,10 +7,9 @@ from typing import Any, Optional
 import numpy as np
 import typer
 
-from ..errors import InputError, UsageError
-from ..kinematics import matrix_to_pry, pry_to_matrix
-from ..kinematics.rpy import GIMBAL_EPS
-from ..kinematics.transforms import is_rotation
+from ..errors import UsageError
+from ..records import rpy as R
+from . import options as opt
 from .common import (
     Format,
     default_format,
@@ -18,51 +17,10 @@ from .common import (
     emit_json,
     emit_jsonl,
     handle_errors,
-    parse_json_line,
     parse_numbers,
     read_lines,
     stdout_console,
 )
-
-
-def _convert(vals: list[float], where: str) -> dict[str, Any]:
-    if len(vals) == 3:
-        R = pry_to_matrix(np.radians(vals))
-        return {"pry_deg": vals, "matrix": R}
-    M = np.asarray(vals).reshape((3, 3) if len(vals) == 9 else (4, 4))[:3, :3]
-    if not is_rotation(M, 1e-6):
-        raise UsageError("the matrix is not a proper rotation (within 1e-6)", where=where)
-    pry = np.degrees(matrix_to_pry(M))
-    lock = bool(np.hypot(M[0, 0], M[0, 2]) <= GIMBAL_EPS)
-    return {"matrix": M, "pry_deg": pry, "gimbal_lock": lock}
-
-
-def _record_values(line: str, where: str, frame: str | None = None) -> list[float]:
-    s = line.strip()
-    if s.startswith("{"):
-        obj = parse_json_line(s, where)
-        if not isinstance(obj, dict):
-            raise InputError("a JSON line must be an object", where=where)
-        if isinstance(obj.get("frames"), dict):  # fk output: the --frame one, or its only frame
-            frames = obj["frames"]
-            if frame is None:
-                if len(frames) != 1:
-                    names = ", ".join(frames)
-                    raise UsageError(f"the fk record has frames {names}: pick one with --frame", where=where)
-                frame = next(iter(frames))
-            if frame not in frames or not isinstance(frames[frame], dict):
-                raise InputError(f"the fk record has no frame {frame!r}", where=where)
-            obj = frames[frame]
-        if "matrix" in obj:
-            vals = np.asarray(obj["matrix"], dtype=float).reshape(-1).tolist()
-        elif "pry_deg" in obj:
-            vals = [float(v) for v in obj["pry_deg"]]
-        else:
-            raise UsageError('expected "matrix" or "pry_deg"', where=where)
-        if len(vals) not in (3, 9, 16):
-            raise UsageError(f"expected 3, 9 or 16 numbers, got {len(vals)}", where=where)
-        return vals
-    return parse_numbers(s, where, (3, 9, 16))
 
 
 @handle_errors
@@ -77,9 +35,9 @@ def rpy_command(
     frame: Optional[str] = typer.Option(
         None, "--frame", "-f", help="--input of fk records: the frame to take (default: the only one)."
     ),
-    fmt: Optional[Format] = typer.Option(
-        None, "--format", help="Output format (default: table on a terminal, jsonl in a pipe or file)."
-    ),
+    fmt: Optional[Format] = opt.option("fk.format"),
+    keep_going: bool = opt.option("fk.keep_going", False),
+    jobs: Optional[int] = opt.JobsOpt,
 ) -> None:
     """Pitch-roll-yaw angles of a rotation, or the rotation of pitch-roll-yaw angles.
 
@@ -105,14 +63,16 @@ def rpy_command(
         matrix = angles = None
         input = "-"
     items: list[dict[str, Any]] = []
-    header = ["pitch_deg", "roll_deg", "yaw_deg"] + [f"r{i}{j}" for i in range(1, 4) for j in range(1, 4)]
-    if input is not None and fmt is not Format.table:  # a stream: flat memory, written as it goes
-        _stream(input, frame, counts, fmt, header)
+    header = R.CSV_HEADER
+    if input is not None and fmt is not Format.table:  # the engine: blocks, workers, input order
+        code = R.rpy_batch(input, frame, counts, fmt.value, keep_going, jobs)
+        if code:
+            raise typer.Exit(code)
         return
     if matrix is not None:
-        items.append(_convert(parse_numbers(matrix, "--matrix", (9, 16)), "--matrix"))
+        items.append(R.convert(parse_numbers(matrix, "--matrix", (9, 16)), "--matrix"))
     elif angles is not None:
-        items.append(_convert(parse_numbers(angles, "--angles", (3,)), "--angles"))
+        items.append(R.convert(parse_numbers(angles, "--angles", (3,)), "--angles"))
     else:
         assert input is not None
         items += _input_items(input, frame, counts)
@@ -141,56 +101,7 @@ def rpy_command(
 def _input_items(source: str, frame: str | None, counts: tuple[int, ...]):
     """The converted items of ``--input``, line by line (one-line errors naming the line)."""
     base = "stdin" if source == "-" else source
+    parse = R.LineParser(frame, counts)
     for lineno, line in read_lines(source):
         where = f"{base}:{lineno}"
-        vals = _record_values(line, where, frame)
-        if len(vals) not in counts:
-            raise UsageError(f"expected {' or '.join(map(str, counts))} numbers, got {len(vals)}", where=where)
-        yield _convert(vals, where)
-
-
-def _stream(source: str, frame: str | None, counts: tuple[int, ...], fmt: Format, header: list[str]) -> None:
-    """``rpy --input`` in JSON, JSON Lines or CSV: 8192 lines at a time, written before reading on;
-    a bad line stops the batch there (after the lines before it are written)."""
-    import sys
-
-    items: list[dict[str, Any]] = []
-    state = {"first": True}
-
-    def flush() -> None:
-        if fmt is Format.jsonl:
-            emit_jsonl(items)
-        elif fmt is Format.json:
-            for it in items:
-                sys.stdout.write("" if state["first"] else ",")
-                emit_json_inline(it)
-                state["first"] = False
-        else:
-            emit_csv(header, [[*it["pry_deg"], *np.asarray(it["matrix"]).reshape(9)] for it in items], state["first"])
-            state["first"] = False
-        sys.stdout.flush()
-        items.clear()
-
-    if fmt is Format.json:
-        sys.stdout.write("[")
-    try:
-        for item in _input_items(source, frame, counts):
-            items.append(item)
-            if len(items) >= 8192:
-                flush()
-    finally:
-        if items:
-            flush()
-        if fmt is Format.json:
-            sys.stdout.write("]\n")
-        elif fmt is Format.csv and state["first"]:
-            emit_csv(header, [])
-
-
-def emit_json_inline(obj: Any) -> None:
-    import json
-    import sys
-
-    from .plain import clean
-
-    sys.stdout.write(json.dumps(clean(obj), ensure_ascii=False))
+        yield R.convert(parse(line, where), where)

@@ -12,6 +12,7 @@ from rich.table import Table
 
 from ..errors import UsageError
 from ..model import pose as posemod
+from ..records.encode import csv_cell
 from ..servo import protocol as P
 from ..servo.bus import DEFAULT_TIMEOUT_S, Bus
 from ..servo.control_table import AX12, bps_problem, load_to_percent, register, speed_to_rpm, voltage_to_volts
@@ -19,6 +20,7 @@ from ..servo.pose import DEFAULT_MOVE_S, checked_goals, safe_move
 from ..servo.simulator import Faults, SimBus, serve_pty
 from ..servo.transport import DEFAULT_BAUD, latency_warning, open_transport, parse_ids
 from . import options as opt
+from .appkit import App
 from .common import (
     InfoFormat,
     emit_json,
@@ -29,9 +31,8 @@ from .common import (
     stdout_console,
     warn,
 )
-from .fast import csv_cell
 
-servo_app = typer.Typer(
+servo_app = App(
     help="Drive AX-12 servos (Dynamixel Protocol 1.0): scan, read, write, poses; or emulate a bus.",
     no_args_is_help=True,
     context_settings={"help_option_names": ["-h", "--help"]},

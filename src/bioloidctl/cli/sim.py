@@ -13,9 +13,10 @@ from ..errors import SimulationError, UsageError
 from ..fileio import check_writable
 from ..model import pose as posemod
 from . import options as opt
+from .appkit import App
 from .common import emit_json, emit_jsonl, handle_errors, stdout_console, warn
 
-sim_app = typer.Typer(
+sim_app = App(
     help="Physics simulation (MuJoCo, the sim extra): hold a pose or play a page and report whether it falls.",
     no_args_is_help=True,
 )
@@ -125,7 +126,9 @@ def motion_cmd(
         "auto", "--start", help="auto (get-up pages lie on front/back, others stand), stand, prone or supine."
     ),
     force: bool = typer.Option(
-        False, "--force", help="Simulate a page whose poses pass the joint limits (the joints stop at them)."
+        False,
+        "--force",
+        help="Simulate a page whose poses pass the joint limits (the joints stop at them).",
     ),
     engine: str = typer.Option("local", "--engine", help="local or dask (as workspace)."),
     scheduler: Optional[str] = typer.Option(None, "--scheduler", help="Dask scheduler (default: a local cluster)."),
@@ -237,7 +240,7 @@ def _emit(reports: list[dict[str, Any]], fmt: str, many: bool) -> None:
     elif fmt == "jsonl":
         emit_jsonl(reports)
     else:
-        from .plain import number
+        from ..records.plain import number
 
         pages = any("page" in r for r in reports)  # sim motion; sim pose has no page or name
         rows = []

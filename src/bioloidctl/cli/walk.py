@@ -196,7 +196,7 @@ def _write_samples(w, path: Path, kind: str) -> None:
     elif kind == "json":
         data = json.dumps(list(w.records())) + "\n"
     else:
-        from .fast import csv_text
+        from ..records.encode import csv_text
 
         data = csv_text(*_csv(w))
     write_atomic(path, data.encode())

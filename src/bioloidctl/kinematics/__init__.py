@@ -1,4 +1,8 @@
-"""Kinematics of the Premium type A and of any ``.rbt`` part tree (pure numpy, batch-first).
+"""Kinematics of the Premium type A and of any ``.rbt`` part tree (pure numpy, batch-first): the
+compiled tree (:mod:`.tree`), the report's corrected chains (:mod:`.chains`), closed-form and
+numeric IK (:mod:`.ik`, :mod:`.legs`, :mod:`.solve`, :mod:`.numeric_ik`), mass and balance
+(:mod:`.mass`, :mod:`.balance`) and workspaces (:mod:`.workspace`). Above ``model``; below
+everything that moves or draws the robot.
 
 Interfaces take degrees and millimetres; the math inside is radians.
 """

@@ -17,6 +17,7 @@ and grams throughout.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -27,7 +28,7 @@ from ..model.robot import Robot
 from .transforms import Array, invert
 from .tree import TreeKinematics
 
-CHUNK = 8192
+CHUNK = 4096
 _PLANES = ((1, 2), (2, 0), (0, 1))
 
 
@@ -101,29 +102,22 @@ class _Program:
         self.free.append(v.reg)
         return _Val(acc.reg, acc.sign, const)
 
-    def bind(self, half: np.ndarray, regs: np.ndarray) -> list[tuple]:
-        """The ops as ``(ufunc, a, b, out)`` on these buffers: ``half`` ``(J, N)`` half joint
-        angles (rad), ``regs`` ``(nreg, N)``. Running the list is one ufunc call an op."""
-        N = half.shape[1]
-        c, s, d = np.empty((1, N)), np.empty((1, N)), np.empty(N)
-        rows = {"c": c, "s": s, "r": regs}
+    def bind(self, C: np.ndarray, S: np.ndarray, regs: np.ndarray) -> list[tuple]:
+        """The ops as ``(ufunc, a, b, out)`` on these buffers: ``C``, ``S`` ``(J, N)`` the cosines
+        and sines of the joint angles (:func:`sincos_rows`), ``regs`` ``(nreg, N)``. Running the
+        list is one ufunc call an op."""
+        cur = 0
 
         def operand(x):
-            return rows[x[0]][x[1]] if isinstance(x, tuple) else x
+            if not isinstance(x, tuple):
+                return x
+            return C[cur] if x[0] == "c" else S[cur] if x[0] == "s" else regs[x[1]]
 
         out: list[tuple] = []
         for op in self.ops:
             kind = op[0]
-            if kind == "sincos":  # tan half-angle: sin = 2t/(1+t²), cos = (1−t²)/(1+t²)
-                t = s[0]
-                out += [
-                    (np.tan, half[op[2]], None, t),
-                    (np.multiply, t, t, d),
-                    (np.add, d, 1.0, d),
-                    (np.divide, 2.0, d, c[0]),
-                    (np.multiply, t, c[0], t),
-                    (np.subtract, c[0], 1.0, c[0]),
-                ]
+            if kind == "sincos":  # the joint whose rows ("c", 0) and ("s", 0) name from here
+                cur = op[2]
             elif kind == "mul":
                 out.append((np.multiply, operand(op[2]), operand(op[3]), regs[op[1]]))
             elif kind == "iadd":
@@ -133,6 +127,77 @@ class _Program:
             else:  # addc
                 out.append((np.add, regs[op[1]], op[2], regs[op[1]]))
         return out
+
+    def python(self, joints: int, total: list[_Val], mass_g: float) -> str:
+        """The same program as the source of a Python function ``com(q)`` of one pose (``q``: the
+        joint angles in degrees, a sequence in program-row order) → ``(x, y, z)``: straight-line
+        float arithmetic, ~10 µs where a numpy call costs ~1 µs an op."""
+
+        def operand(x):
+            if not isinstance(x, tuple):
+                return repr(float(x))
+            return f"{x[0]}{x[1]}" if x[0] == "r" else x[0]
+
+        lines = ["def com(q):"]
+        for op in self.ops:
+            kind = op[0]
+            if kind == "sincos":
+                lines.append(f"    a = q[{op[2]}] * {math.pi / 180.0!r}")
+                lines.append("    c = cos(a); s = sin(a)")
+            elif kind == "mul":
+                lines.append(f"    r{op[1]} = {operand(op[2])} * {operand(op[3])}")
+            elif kind == "iadd":
+                lines.append(f"    r{op[1]} += {operand(op[2])}")
+            elif kind == "isub":
+                lines.append(f"    r{op[1]} -= {operand(op[2])}")
+            else:
+                lines.append(f"    r{op[1]} += {float(op[2])!r}")
+        comps = [
+            repr(v.const / mass_g) if v.reg is None else f"({v.sign!r} * r{v.reg} + {v.const!r}) / {mass_g!r}"
+            for v in total
+        ]
+        lines.append(f"    return ({', '.join(comps)})")
+        return "\n".join(lines) + "\n"
+
+
+#: sines and cosines by table: θ = k·2π/M + r, the table holds sin/cos(k·2π/M), and |r| ≤ π/M is
+#: small enough for two- and three-term series (errors < 1e-17): 22 passes of cheap ufuncs over
+#: the rows, ~7 ns an angle for the pair, where libm's tan, sin and cos cost 13–20 ns each
+SINCOS_M = 4096
+_D = 2.0 * math.pi / SINCOS_M
+_TS = np.sin(np.arange(SINCOS_M) * _D)
+_TC = np.cos(np.arange(SINCOS_M) * _D)
+_C1, _C3 = _D, -(_D**3) / 6.0  # sin(r'D) = r'(C1 + r'^2 C3), |r'| ≤ 1/2
+_K2, _K4 = -(_D**2) / 2.0, _D**4 / 24.0  # cos(r'D) = 1 + r'^2 (K2 + r'^2 K4)
+
+
+def sincos_rows(q_deg: Array, C: Array, S: Array, w: dict[str, Array]) -> None:
+    """``C``, ``S`` ``(J, N)`` ← cos and sin of the angles ``q_deg`` ``(J, N)`` (degrees, any
+    magnitude; a transposed view is fine), with the work rows ``w`` (``t, k, r2, a, b`` float and
+    ``i`` intp, ``(J, N)``). Within 1e-15 of ``np.sin``/``np.cos`` of ``np.radians(q_deg)``."""
+    t, k, r2, a, b, i = w["t"], w["k"], w["r2"], w["a"], w["b"], w["i"]
+    np.copyto(t, q_deg)  # contiguous first: the passes below then stream
+    np.multiply(t, SINCOS_M / 360.0, out=t)  # the angle in table steps
+    np.rint(t, out=k)
+    np.subtract(t, k, out=t)  # r' in [-0.5, 0.5] steps
+    np.copyto(i, k, casting="unsafe")
+    np.bitwise_and(i, SINCOS_M - 1, out=i)  # k mod M (two's complement: negative k too)
+    np.take(_TS, i, out=S, mode="clip")  # (in range already: clip skips the bounds check)
+    np.take(_TC, i, out=C, mode="clip")
+    np.multiply(t, t, out=r2)
+    np.multiply(r2, _C3, out=a)  # a = sin r
+    np.add(a, _C1, out=a)
+    np.multiply(a, t, out=a)
+    np.multiply(r2, _K4, out=b)  # b = cos r
+    np.add(b, _K2, out=b)
+    np.multiply(b, r2, out=b)
+    np.add(b, 1.0, out=b)
+    np.multiply(C, a, out=t)  # sin = S cos r + C sin r ; cos = C cos r − S sin r
+    np.multiply(S, a, out=a)
+    np.multiply(S, b, out=S)
+    np.add(S, t, out=S)
+    np.multiply(C, b, out=C)
+    np.subtract(C, a, out=C)
 
 
 def _execute(bound: list[tuple]) -> None:
@@ -195,6 +260,9 @@ class MassKinematics:
         self._prog, self._total = self._compile()
         self._bindings: dict[int, tuple] = {}
         self._all_joints = self._joints == list(range(len(robot.motor_ids)))
+        namespace: dict = {"cos": math.cos, "sin": math.sin}
+        exec(self._prog.python(len(self._joints), self._total, self.total_mass_g or 1.0), namespace)
+        self._com1 = namespace["com"]
 
     # -- whole body ------------------------------------------------------------------------------
     def _compile(self) -> tuple[_Program, list[_Val]]:
@@ -239,30 +307,38 @@ class MassKinematics:
                 target[k] = prog.add_into(target[k], out[k])
         return prog, total
 
-    def _bound(self, N: int) -> tuple[Array, Array, list[tuple]]:
+    def _bound(self, N: int) -> tuple[dict[str, Array], Array, list[tuple]]:
         """Buffers and bound program for chunks of ``N`` poses (a few sizes kept; not thread-safe)."""
         hit = self._bindings.get(N)
         if hit is None:
             if len(self._bindings) >= 8:
                 self._bindings.pop(next(iter(self._bindings)))
-            half, regs = np.empty((len(self._joints), N)), np.empty((max(1, self._prog.nreg), N))
-            hit = self._bindings[N] = (half, regs, self._prog.bind(half, regs))
+            J = len(self._joints)
+            w = {name: np.empty((J, N)) for name in ("C", "S", "t", "k", "r2", "a", "b")}
+            w["i"] = np.empty((J, N), dtype=np.intp)
+            regs = np.empty((max(1, self._prog.nreg), N))
+            hit = self._bindings[N] = (w, regs, self._prog.bind(w["C"], w["S"], regs))
         return hit
 
     def com_world(self, q_deg: Array) -> Array:
-        """Whole-body centre of mass in the world (``.rbt`` root) frame: ``(..., n)`` → ``(..., 3)``."""
+        """Whole-body centre of mass in the world (``.rbt`` root) frame: ``(..., n)`` → ``(..., 3)``.
+        One pose (``(n,)``) runs the program as Python floats (~10 µs); a batch runs it as numpy
+        ufuncs over chunks of poses (~200 ns a pose)."""
         if self.total_mass_g <= 0:
             raise ModelError(f"the model {self.robot.name!r} has no masses (see docs/mass.md)")
         q = np.asarray(q_deg, dtype=np.float64)
+        if q.ndim == 1:
+            vals = q.tolist() if self._all_joints else q[self._joints].tolist()
+            return np.array(self._com1(vals))
         batch = q.shape[:-1]
         flat = q.reshape(-1, q.shape[-1])
         total = flat.shape[0]
         out = np.empty((total, 3))
         for a in range(0, total, CHUNK):
             qc = flat[a : a + CHUNK]
-            half, regs, ops = self._bound(qc.shape[0])
+            w, regs, ops = self._bound(qc.shape[0])
             cols = qc.T if self._all_joints else qc[:, self._joints].T  # (J, N), no copy when all
-            np.multiply(cols, np.pi / 360.0, out=half)
+            sincos_rows(cols, w["C"], w["S"], w)
             _execute(ops)
             res = out[a : a + qc.shape[0]]
             for k, v in enumerate(self._total):

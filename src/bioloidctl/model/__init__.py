@@ -1,4 +1,7 @@
-"""Robot descriptions: dataclasses, the ``.rbt`` reader/writer, the built-in Premium type A model."""
+"""Robot descriptions: the dataclasses (:mod:`.robot`), the ``.rbt`` reader and writer
+(:mod:`.rbt`), named poses (:mod:`.pose`), link masses (:mod:`.mass`) and the built-in Premium
+type A (:func:`builtin`, cached by content), with limits and masses files. Above ``errors``,
+``ax12`` and ``fileio``; below everything else."""
 
 from __future__ import annotations
 
@@ -9,7 +12,7 @@ from functools import lru_cache
 from pathlib import Path
 
 from ..errors import LimitsError
-from .robot import FrameDef, Mirror, Motor, Name, Part, Robot, limit_problem
+from .robot import BUILTIN_FILE, FrameDef, Mirror, Motor, Name, Part, Robot, limit_problem
 
 __all__ = [
     "BUILTIN_NAME",
@@ -32,7 +35,7 @@ BUILTIN_NAME = "premium_humanoid_a"
 
 def builtin_path() -> Path:
     """Path of the packaged ``premium_humanoid_a.rbt``."""
-    here = Path(__file__).with_name("data") / f"{BUILTIN_NAME}.rbt"
+    here = BUILTIN_FILE
     if here.is_file():  # an installed package or a checkout (importlib.resources costs 7 ms to import)
         return here
     from importlib import resources

@@ -309,13 +309,13 @@ def _parse(data: bytes, source: str | None, collect: bool) -> tuple[Robot | None
     obj = root.find("Object3D")
     parts: list[Part] = []
     if obj is None:  # the ROBOTIS manual allows it: motors and limits only
-        from . import builtin
+        from .robot import BUILTIN_FILE
 
         col.warn(
             "no <Object3D> section: the parts and frames (the geometry) are the built-in Premium type A's",
             root.sourceline,
         )
-        parts = list(builtin().parts)
+        parts = list(loads(BUILTIN_FILE.read_bytes(), str(BUILTIN_FILE)).parts)
     else:
         i = 0
         for el in obj:

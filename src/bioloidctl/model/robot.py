@@ -11,6 +11,7 @@ import functools
 import math
 from collections.abc import Callable, Iterator
 from dataclasses import dataclass, field
+from pathlib import Path
 
 import numpy as np
 
@@ -114,6 +115,9 @@ class Mirror:
     def pairs(self) -> list[tuple[int, int]]:
         return list(zip(self.right, self.left))
 
+
+#: the packaged ``.rbt`` of the Premium type A (see :func:`bioloidctl.model.builtin_path`)
+BUILTIN_FILE = Path(__file__).with_name("data") / "premium_humanoid_a.rbt"
 
 SERVO_RANGE_DEG = 150.0
 """The AX-12's position range either side of centre (300° in all)."""

@@ -8,21 +8,11 @@ import numpy as np
 
 from ..ax12 import deg_from_position
 from .mtn import MAX_STEPS, Motion
+from .pages import link_chain
 from .timing import TIME_BASE
 
 #: the e-manual's bounds (8 ms units): time 0.072…2.04 s, pause 0…2.04 s
 TIME_MIN_S, TIME_MAX_S, PAUSE_MAX_S = 0.072, 2.04, 2.04
-
-
-def link_chain(m: Motion, start: int) -> tuple[list[int], bool]:
-    """Pages reached from ``start`` through ``next`` links, and whether they loop."""
-    seen: list[int] = []
-    numbers = {pg.number for pg in m.pages}
-    p = start
-    while p and p not in seen and p in numbers:
-        seen.append(p)
-        p = m.page(p).next
-    return seen, bool(p) and p in seen
 
 
 def check(m: Motion, ids: list[int], limits_deg: dict[int, tuple[float, float]]) -> list[dict[str, Any]]:

@@ -84,3 +84,14 @@ class Motion:
 
     def enabled_ids(self) -> list[int]:
         return [i for i, e in enumerate(self.enable) if e]
+
+
+def link_chain(m: Motion, start: int) -> tuple[list[int], bool]:
+    """Pages reached from ``start`` through ``next`` links, and whether they loop."""
+    seen: list[int] = []
+    numbers = {pg.number for pg in m.pages}
+    p = start
+    while p and p not in seen and p in numbers:
+        seen.append(p)
+        p = m.page(p).next
+    return seen, bool(p) and p in seen

@@ -15,8 +15,8 @@ import numpy as np
 
 from ..ax12 import deg_from_position
 from . import timing
-from .check import link_chain
 from .mtn import Motion, Page
+from .pages import link_chain
 
 
 @dataclass(frozen=True)

@@ -14,7 +14,7 @@ from ..model import pose as posemod
 from ..model.robot import Robot
 from ..scene import mjcf
 from ..scene.links import joint_name
-from . import require_mujoco
+from .runtime import require_mujoco
 
 STARTS = ("stand", "prone", "supine")
 #: clearance of the lowest point over the floor when a pose is placed lying down (mm)

@@ -193,7 +193,7 @@ class ViewerApp:
                 for j, mid in enumerate(s.ids):
                     lo, hi = s.limits[j]
                     sl = gui.add_slider(
-                        f"id {mid}", min=float(lo), max=float(hi), step=0.01, initial_value=float(s.q[j])
+                        slider_label(s.robot, mid), min=float(lo), max=float(hi), step=0.01, initial_value=float(s.q[j])
                     )
                     sl.on_update(lambda _e, m=mid: self._slider(m))
                     self.sliders[mid] = sl
@@ -719,6 +719,14 @@ def check_host(host: str) -> None:
         f"cannot serve on {host}: {'; '.join(dict.fromkeys(problems))} (use 127.0.0.1, or 0.0.0.0 for every interface)",
         where="--host",
     )
+
+
+def slider_label(robot, motor_id: int) -> str:
+    """A joint slider's label: the servo id and the joint's name (``id 13 r_knee``)."""
+    from ..scene.links import joint_name
+
+    name = joint_name(robot, motor_id)
+    return f"id {motor_id}" if name == f"joint_{motor_id}" else f"id {motor_id} {name}"
 
 
 def serve(

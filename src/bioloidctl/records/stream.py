@@ -66,7 +66,7 @@ def _np_default(o: Any) -> Any:
 
 
 def tidy(a: np.ndarray, digits: int = 15) -> np.ndarray:
-    """As :func:`~bioloidctl.cli.plain.clean`: noise below :data:`NOISE` rounded to ``digits``
+    """As :func:`~bioloidctl.records.plain.clean`: noise below :data:`NOISE` rounded to ``digits``
     decimals (1.2e-17 → 0), no −0.0, every other value exactly as computed."""
     a = np.asarray(a, dtype=np.float64)
     out = np.where(np.abs(a) < NOISE, np.round(a, digits), a)
@@ -264,13 +264,17 @@ class Labels:
 
 
 def _chunk(batch: list[tuple[int, bytes]], where_base: str, parse_one, keep_going: bool) -> Chunk:
+    """A block's lines parsed one by one (``parse_one.raw``: from their text; else from JSON,
+    decoded in one call where every line is valid)."""
     ch = Chunk(keep_going=keep_going)
-    try:
-        objs = loads(b"[" + b",".join(line for _, line in batch) + b"]")
-        if len(objs) != len(batch):  # a line holding two values: find it line by line
-            raise ValueError
-    except (DecodeError, ValueError, RecursionError):
-        objs = None
+    objs = None
+    if not getattr(parse_one, "raw", False):
+        try:
+            objs = loads(b"[" + b",".join(line for _, line in batch) + b"]")
+            if len(objs) != len(batch):  # a line holding two values: find it line by line
+                raise ValueError
+        except (DecodeError, ValueError, RecursionError):
+            objs = None
     many = getattr(parse_one, "many", None) if WHOLE_CHUNKS else None
     if objs is not None and many is not None:
         values = many(objs)  # the whole chunk at once when every line is the common form
@@ -280,11 +284,15 @@ def _chunk(batch: list[tuple[int, bytes]], where_base: str, parse_one, keep_goin
             ch.rows = list(range(len(batch)))
             ch.labels = Labels(where_base, ch.linenos)  # type: ignore[assignment]
             return ch
+    raw = getattr(parse_one, "raw", False)  # a parser of the line's text (not only JSON lines)
     for k, (lineno, line) in enumerate(batch):
         where = f"{where_base}:{lineno}"
         try:
-            obj = objs[k] if objs is not None else parse(line, where)
-            v = parse_one(obj, where)
+            if raw:
+                v = parse_one(line.decode("utf-8", errors="replace"), where)
+            else:
+                obj = objs[k] if objs is not None else parse(line, where)
+                v = parse_one(obj, where)
         except BioloidError as exc:
             if not keep_going:
                 ch.stop = InputError(exc.message, where=exc.where or where)

@@ -1,13 +1,16 @@
-"""CLI helpers with no typer, rich or numpy import: what the fast start-up path (:mod:`.fast`)
-and the typer commands share, so that both produce the same bytes."""
+"""Plain-text values as users type them and JSON as written, with no typer, rich or numpy
+import: what the start-up fast path (:mod:`bioloidctl.cli.fast`), the typer commands and the
+batch engine share, so that all produce the same bytes."""
 
 from __future__ import annotations
 
+import json
 import math
 import re
+from collections.abc import Iterable, Iterator
 from typing import Any
 
-from ..errors import UsageError
+from ..errors import InputError, UsageError
 
 
 def parse_id_values(text: str, what: str) -> dict[int, float]:
@@ -48,7 +51,7 @@ def clean(x: Any, digits: int = 15) -> Any:
     """Values below :data:`NOISE` rounded to ``digits`` decimals, no −0.0, numpy converted to
     Python, recursively. Every other value is written exactly as computed (shortest round-trip
     repr): rounding 120.99499999999998 to 15 decimals would only move it by an ulp, and the
-    batch writers (:func:`~bioloidctl.cli.stream.tidy`) give the same bytes.
+    batch writers (:func:`~bioloidctl.records.stream.tidy`) give the same bytes.
     """
     if isinstance(x, dict):
         return {k: clean(v, digits) for k, v in x.items()}
@@ -98,3 +101,48 @@ def silence_stdout() -> None:
         os.dup2(devnull, sys.stdout.fileno())
     except OSError:
         pass
+
+
+_NUM = re.compile(r"[,\s]+")
+
+
+def parse_numbers(text: str, what: str, counts: Iterable[int] | None = None) -> list[float]:
+    """``"1 2, 3"`` → floats; checks the count when ``counts`` is given."""
+    toks = [t for t in _NUM.split(text.strip()) if t]
+    vals = []
+    for t in toks:
+        try:
+            v = float(t)
+        except ValueError:
+            raise UsageError(f"{t!r} is not a number", where=what) from None
+        if not math.isfinite(v):
+            raise UsageError(f"{t!r} is not finite", where=what)
+        vals.append(v)
+    if counts is not None:
+        allowed = list(counts)
+        if len(vals) not in allowed:
+            want = " or ".join(map(str, allowed))
+            raise UsageError(f"expected {want} numbers, got {len(vals)}", where=what)
+    return vals
+
+
+def read_lines(source: str) -> Iterator[tuple[int, str]]:
+    """``(line number, text)`` of non-blank lines of a file or ``-`` (stdin)."""
+    where = "stdin" if source == "-" else source
+    fh = open_input(source)
+    try:
+        for i, line in enumerate(fh, 1):
+            if line.strip():
+                yield i, line
+    except UnicodeDecodeError:
+        raise InputError("not UTF-8 text", where=where) from None
+    finally:
+        if source != "-":
+            fh.close()
+
+
+def parse_json_line(line: str, where: str) -> Any:
+    try:
+        return json.loads(line)
+    except json.JSONDecodeError as exc:
+        raise InputError(f"not valid JSON ({exc.msg} at column {exc.colno})", where=where) from None

@@ -37,6 +37,155 @@ def say_errors(errors: list[str]) -> int:
     return 1
 
 
+# -- any records -----------------------------------------------------------------------------------
+def run_records(
+    source: str,
+    parse_one,
+    compute,
+    fmt: str,
+    keep_going: bool,
+    jobs: int | None,
+    csv_header: list[str] | None = None,
+    csv_row=None,
+    warnings=None,
+) -> int:
+    """A batch of lines to records on stdout, through the engine (:func:`.stream.run_blocks`:
+    blocks, ordered workers with ``jobs``): ``parse_one(value, where)`` decodes a line (JSON, or
+    its text when ``parse_one.raw``), ``compute(chunk) -> [record, …]`` makes one record a good
+    line, ``fmt`` is ``jsonl``, ``json`` (one array) or ``csv`` (``csv_row(index, record) ->
+    row``). A bad line stops the batch there (exit 1, the lines before it written), or with
+    ``keep_going`` is an ``{"error", "line"}`` record in its place (JSON; on stderr for CSV) and
+    the exit code is 1 at the end. ``warnings(chunk) -> (messages, count)``: after ``compute``."""
+    from .encode import csv_text
+
+    where_base = "stdin" if source == "-" else source
+    seen = [0]  # CSV's pose index counts the good lines before: one process for CSV
+    if fmt == "csv":
+        jobs = 1
+
+    def kernel(lineno: int, block: bytes) -> S.Out:
+        ch = S.chunk_of_block(lineno, block, where_base, parse_one, keep_going)
+        out = S.Out(stop=ch.stop)
+        if not ch.rows:
+            return out
+        recs = [clean(r) for r in compute(ch)] if len(ch.values) else []  # (lines it drops: ch.rows says)
+        out.stop = ch.stop
+        if warnings is not None and len(ch.values):
+            out.warnings, out.warned = warnings(ch)
+        parts, rows = [], []
+        for k, row in enumerate(ch.rows):
+            if row < 0:
+                out.failed += 1
+                if fmt == "csv":
+                    out.errors.append(ch.errors[k])
+                else:
+                    parts.append(S.error_record(ch.errors[k], ch.linenos[k]))
+            elif fmt == "csv":
+                rows.append(csv_row(seen[0] + row, recs[row]))
+            else:
+                parts.append(S.dumps(recs[row]) + b"\n")
+        seen[0] += len(recs)
+        if fmt == "csv":
+            out.data = csv_text(csv_header or [], rows, with_header=False).encode()
+        elif fmt == "json":
+            out.data = b"".join(b"," + p[:-1] for p in parts)
+        else:
+            out.data = b"".join(parts)
+        return out
+
+    first = [True]
+
+    def emit(out: S.Out) -> bool:
+        if fmt == "json" and out.data and first[0]:
+            out.data, first[0] = out.data[1:], False
+        return em(out)
+
+    if fmt == "csv":
+        sys.stdout.write(csv_text(csv_header or [], []))
+        sys.stdout.flush()
+    elif fmt == "json":
+        S.write([b"["])
+    em = S.Emitter(warn)
+    try:
+        S.run_blocks(source, kernel, emit, jobs)
+    finally:
+        if fmt == "json":
+            S.write([b"]\n"])
+    em.close()
+    for e in em.errors[:5]:
+        sys.stderr.write(f"error: {e}\n")
+    if em.stop is not None:
+        raise em.stop
+    if em.failed:
+        warn(f"{em.failed} line(s) failed")
+        return 1
+    return 0
+
+
+# -- com -------------------------------------------------------------------------------------------
+def com_records(robot, q: np.ndarray, relative_to: str, tolerance: float, ground_z: float | None) -> list[dict]:
+    """The ``com`` record of each pose ``q (N, n)``: ``com_mm`` in ``relative_to`` (``ground``: z up
+    from the support), ``mass_g``, the support (feet, polygon), ``margin_mm``, ``stable``,
+    ``angles_deg``."""
+    import math
+
+    from ..kinematics import balance
+
+    if not len(q):
+        return []
+    tree = kinematics.tree_of(robot)
+    mk = kinematics.mass_of(robot)
+    c_world = mk.com_world(q)
+    sup = balance.support(tree, q, c_world, tolerance, ground_z)
+    com = sup.com_ground if relative_to == "ground" else mk.com(q, relative_to, c_world)
+    ids = [str(m) for m in robot.motor_ids]
+    mass = round(mk.total_mass_g, 6)
+    out = []
+    for i in range(len(q)):
+        m = sup.margin_mm[i]
+        margin = None if math.isnan(m) else float(m)
+        out.append(
+            {
+                "com_mm": com[i],
+                "mass_g": mass,
+                "relative_to": relative_to,
+                "support": {"feet": sup.feet_in_contact(i), "polygon_mm": sup.polygons[i]},
+                "margin_mm": margin,
+                "stable": bool(margin is not None and margin > 0),
+                "angles_deg": dict(zip(ids, q[i].tolist())),
+            }
+        )
+    return out
+
+
+COM_CSV_HEADER = ["pose", "relative_to", "mass_g", "com_x_mm", "com_y_mm", "com_z_mm", "feet", "margin_mm", "stable"]
+
+
+def com_csv_row(index: int, r: dict) -> list:
+    feet = "+".join(r["support"]["feet"])
+    return [index, r["relative_to"], r["mass_g"], *r["com_mm"], feet, r["margin_mm"], r["stable"]]
+
+
+def com_batch(
+    robot, source: str, relative_to: str, tolerance: float, ground_z, fmt: str, keep_going: bool, jobs
+) -> int:
+    """``com --input`` (JSON Lines, JSON or CSV) through the engine; the exit code."""
+    parser = S.PoseParser(robot)
+    last: dict[int, np.ndarray] = {}
+
+    def compute(ch) -> list[dict]:
+        q = last[id(ch)] = parser.stack(ch)
+        return com_records(robot, q, relative_to, tolerance, ground_z)
+
+    def limits(ch):
+        collect = S.Collect()
+        lw = S.LimitWarnings(robot, collect)
+        lw.check(last.pop(id(ch)), ch.labels)
+        return collect.messages, lw.count
+
+    return run_records(source, parser, compute, fmt, keep_going, jobs, COM_CSV_HEADER, com_csv_row, limits)
+
+
 # -- fk --------------------------------------------------------------------------------------------
 def fk_jsonl(
     robot,
@@ -405,7 +554,7 @@ def ik_csv_chunk(
     numbers as ``repr`` writes them); the targets it cannot answer go through :func:`solve`.
     ``None``: as :func:`_block_solutions`."""
     from ..ax12 import position_from_deg
-    from .fast import csv_text
+    from .encode import csv_text
 
     got = _block_solutions(plan, ch, q_seed, all_solutions)
     if got is None:
