@@ -24,3 +24,17 @@ def per_second(fn: Callable[[], object], seconds: float = 1.0) -> float:
         fn()
         n += 1
     return n / (time.perf_counter() - t)
+
+
+def cpu_model() -> str:
+    """The processor's model name (``/proc/cpuinfo``; ``platform.processor()`` elsewhere)."""
+    import platform
+
+    try:
+        with open("/proc/cpuinfo", encoding="utf-8") as fh:
+            for line in fh:
+                if line.startswith("model name"):
+                    return line.split(":", 1)[1].strip()
+    except OSError:
+        pass
+    return platform.processor() or platform.machine()

@@ -30,7 +30,7 @@ sys.path.insert(0, str(ROOT / "benchmarks"))
 
 import numpy as np  # noqa: E402
 
-from _bench import best  # noqa: E402
+from _bench import best, cpu_model  # noqa: E402
 from bioloidctl import kinematics, model  # noqa: E402
 from bioloidctl.scene import urdf  # noqa: E402
 
@@ -99,6 +99,7 @@ def main() -> None:
         "numpy": np.__version__,
         "python": platform.python_version(),
         "machine": platform.machine(),
+        "cpu": cpu_model(),
     }
     if isinstance(peer, str):
         res["pinocchio"] = peer

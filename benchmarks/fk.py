@@ -28,7 +28,7 @@ sys.path.insert(0, str(ROOT / "benchmarks"))
 import numpy as np  # noqa: E402
 
 import _peers  # noqa: E402
-from _bench import best  # noqa: E402
+from _bench import best, cpu_model  # noqa: E402
 from bioloidctl import model  # noqa: E402
 from bioloidctl.kinematics import fk  # noqa: E402
 from bioloidctl.kinematics.legs import LEG_IDS, leg_pose  # noqa: E402
@@ -67,6 +67,7 @@ def main() -> None:
         "numpy": np.__version__,
         "python": platform.python_version(),
         "machine": platform.machine(),
+        "cpu": cpu_model(),
     }
     peer = _peers.pinocchio_fk()
     res.update(peer)

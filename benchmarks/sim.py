@@ -28,7 +28,7 @@ sys.path.insert(0, str(ROOT / "benchmarks"))
 
 import numpy as np  # noqa: E402
 
-from _bench import best  # noqa: E402
+from _bench import best, cpu_model  # noqa: E402
 from bioloidctl import model, sim  # noqa: E402
 from bioloidctl.model import pose  # noqa: E402
 from bioloidctl.sim import jobs  # noqa: E402
@@ -90,6 +90,7 @@ def main() -> None:
                 "mujoco": mujoco.__version__,
                 "python": platform.python_version(),
                 "machine": platform.machine(),
+                "cpu": cpu_model(),
             },
             indent=1,
         )

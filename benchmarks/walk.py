@@ -27,7 +27,9 @@ os.environ.setdefault("OMP_NUM_THREADS", "1")
 os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT / "src"))
+sys.path.insert(0, str(ROOT / "benchmarks"))
 
+from _bench import cpu_model  # noqa: E402
 from bioloidctl import model  # noqa: E402
 from bioloidctl.gait import report  # noqa: E402
 from bioloidctl.gait.walk import WalkParams, generate  # noqa: E402
@@ -64,6 +66,7 @@ def main() -> None:
                 "targets": {"walk_generate_s": "<= 0.1", "zmp_max_error_mm": "<= 10"},
                 "python": platform.python_version(),
                 "machine": platform.machine(),
+                "cpu": cpu_model(),
             },
             indent=1,
         )

@@ -160,37 +160,38 @@ class _Program:
         return "\n".join(lines) + "\n"
 
 
-#: sines and cosines by table: θ = k·2π/M + r, the table holds sin/cos(k·2π/M), and |r| ≤ π/M is
-#: small enough for two- and three-term series (errors < 1e-17): 22 passes of cheap ufuncs over
-#: the rows, ~7 ns an angle for the pair, where libm's tan, sin and cos cost 13–20 ns each
-SINCOS_M = 4096
+#: sines and cosines by table: θ = k·2π/M + r, the table (2 × 128 KiB) holds sin/cos(k·2π/M), and
+#: |r| ≤ π/M is small enough for two-term series (sin: r − r³/6, error < 1e-21; cos: 1 − r²/2,
+#: error < 6e-17): 20 passes of cheap ufuncs over the rows, ~7 ns an angle for the pair, where
+#: libm's tan, sin and cos cost 13–20 ns each
+SINCOS_M = 16384
 _D = 2.0 * math.pi / SINCOS_M
 _TS = np.sin(np.arange(SINCOS_M) * _D)
 _TC = np.cos(np.arange(SINCOS_M) * _D)
 _C1, _C3 = _D, -(_D**3) / 6.0  # sin(r'D) = r'(C1 + r'^2 C3), |r'| ≤ 1/2
-_K2, _K4 = -(_D**2) / 2.0, _D**4 / 24.0  # cos(r'D) = 1 + r'^2 (K2 + r'^2 K4)
+_K2 = -(_D**2) / 2.0  # cos(r'D) = 1 + r'^2 K2
+#: 1.5·2^52: x + this rounds x (|x| < 2^51) to the nearest integer, held in the low mantissa bits
+_ROUND = 6755399441055744.0
 
 
 def sincos_rows(q_deg: Array, C: Array, S: Array, w: dict[str, Array]) -> None:
     """``C``, ``S`` ``(J, N)`` ← cos and sin of the angles ``q_deg`` ``(J, N)`` (degrees, any
     magnitude; a transposed view is fine), with the work rows ``w`` (``t, k, r2, a, b`` float and
-    ``i`` intp, ``(J, N)``). Within 1e-15 of ``np.sin``/``np.cos`` of ``np.radians(q_deg)``."""
+    ``i`` int64, ``(J, N)``). Within 1e-15 of ``np.sin``/``np.cos`` of ``np.radians(q_deg)``."""
     t, k, r2, a, b, i = w["t"], w["k"], w["r2"], w["a"], w["b"], w["i"]
     np.copyto(t, q_deg)  # contiguous first: the passes below then stream
     np.multiply(t, SINCOS_M / 360.0, out=t)  # the angle in table steps
-    np.rint(t, out=k)
+    np.add(t, _ROUND, out=k)  # rounded to an integer k in the float's low mantissa bits
+    np.bitwise_and(k.view(np.int64), SINCOS_M - 1, out=i)  # k mod M (negative k too)
+    np.subtract(k, _ROUND, out=k)  # k as a float
     np.subtract(t, k, out=t)  # r' in [-0.5, 0.5] steps
-    np.copyto(i, k, casting="unsafe")
-    np.bitwise_and(i, SINCOS_M - 1, out=i)  # k mod M (two's complement: negative k too)
     np.take(_TS, i, out=S, mode="clip")  # (in range already: clip skips the bounds check)
     np.take(_TC, i, out=C, mode="clip")
     np.multiply(t, t, out=r2)
     np.multiply(r2, _C3, out=a)  # a = sin r
     np.add(a, _C1, out=a)
     np.multiply(a, t, out=a)
-    np.multiply(r2, _K4, out=b)  # b = cos r
-    np.add(b, _K2, out=b)
-    np.multiply(b, r2, out=b)
+    np.multiply(r2, _K2, out=b)  # b = cos r
     np.add(b, 1.0, out=b)
     np.multiply(C, a, out=t)  # sin = S cos r + C sin r ; cos = C cos r − S sin r
     np.multiply(S, a, out=a)
@@ -315,7 +316,7 @@ class MassKinematics:
                 self._bindings.pop(next(iter(self._bindings)))
             J = len(self._joints)
             w = {name: np.empty((J, N)) for name in ("C", "S", "t", "k", "r2", "a", "b")}
-            w["i"] = np.empty((J, N), dtype=np.intp)
+            w["i"] = np.empty((J, N), dtype=np.int64)
             regs = np.empty((max(1, self._prog.nreg), N))
             hit = self._bindings[N] = (w, regs, self._prog.bind(w["C"], w["S"], regs))
         return hit
@@ -334,6 +335,7 @@ class MassKinematics:
         flat = q.reshape(-1, q.shape[-1])
         total = flat.shape[0]
         out = np.empty((total, 3))
+        inv_mass = 1.0 / self.total_mass_g
         for a in range(0, total, CHUNK):
             qc = flat[a : a + CHUNK]
             w, regs, ops = self._bound(qc.shape[0])
@@ -341,14 +343,13 @@ class MassKinematics:
             sincos_rows(cols, w["C"], w["S"], w)
             _execute(ops)
             res = out[a : a + qc.shape[0]]
-            for k, v in enumerate(self._total):
+            for k, v in enumerate(self._total):  # (sign · register + const) / mass, in two passes
                 if v.reg is None:
-                    res[:, k] = v.const
+                    res[:, k] = v.const * inv_mass
                 else:
-                    np.multiply(regs[v.reg], v.sign, out=res[:, k])
+                    np.multiply(regs[v.reg], v.sign * inv_mass, out=res[:, k])
                     if v.const:
-                        res[:, k] += v.const
-        out /= self.total_mass_g
+                        np.add(res[:, k], v.const * inv_mass, out=res[:, k])
         return out.reshape(batch + (3,))
 
     def com(self, q_deg: Array, relative_to: str = "world", com_world: Array | None = None) -> Array:
