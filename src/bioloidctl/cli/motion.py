@@ -12,7 +12,7 @@ import numpy as np
 import typer
 
 from ..ax12 import deg_from_position
-from ..errors import JointLimitError, ServoError, UsageError
+from ..errors import JointLimitError, UsageError
 from ..kinematics import balance
 from ..motion import check as checkmod
 from ..motion import mtn, playback, timing
@@ -299,37 +299,16 @@ def play_cmd(
     if port is None:
         raise UsageError("give --port (or --dry-run)")
     from ..motion import play as playmod
-    from ..servo.pose import readiness, servo_states
 
     bus = Bus(open_transport(port, baud))
     try:
-        states = servo_states(bus, ids)
-        off, bad = readiness(states)
-        if bad and not anyway:
-            names = ", ".join(map(str, sorted(bad)))
-            raise ServoError(f"ids {names} report errors (servo doctor): nothing sent; --anyway plays regardless")
-        if off:
-            if torque_on:
-                err_console.print(f"note: turning the torque on for ids {', '.join(map(str, off))}", markup=False)
-                bus.torque(off, True)
-            elif not anyway:
-                raise ServoError(
-                    f"torque is off on ids {', '.join(map(str, off))}: nothing sent; --torque-on turns it on, "
-                    "--anyway plays regardless"
-                )
-        present = {i: st["present_position"] for i, st in states.items()}
-        segs = playback.schedule(pages, start=playmod.start_row(present, segs[0].end))
-        slopes = {pg.number: {i: 2 ** pg.compliance[i] for i in ids if i < len(pg.compliance)} for pg in pages}
-        err_console.print(
-            f"playing {len(segs)} steps in {segs[-1].t_end:.2f} s; the first move takes {segs[0].move_s:.2f} s "
-            "from where the servos are",
-            markup=False,
-        )
-        playmod.play(
+        playmod.play_pages(
             bus,
-            segs,
+            pages,
             ids,
-            slopes,
+            torque_on,
+            anyway,
+            say=lambda msg: err_console.print(msg, markup=False),
             on_step=lambda s: err_console.print(f"page {s.page} step {s.step}", markup=False),
         )
     except KeyboardInterrupt:

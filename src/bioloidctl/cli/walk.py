@@ -125,25 +125,10 @@ def walk_command(
         check_writable(o, folder=o.suffix == "")
     robot = opt.load_model(model, limits, masses)
     w = W.generate(robot, params)
-    files: list[str] = []
     summary = dict(w.summary)
-    for o in out:
-        ext = o.suffix.lower()
-        if ext in (".mtn", ".bin"):
-            summary["mtn"] = rep.write_mtn(w, o, tolerance, compliance, first_page)
-            files.append(str(o))
-        elif ext in (".glb", ".gltf"):
-            rep.write_glb(w, o)
-            files.append(str(o))
-        elif ext in (".jsonl", ".csv", ".json"):
-            _write_samples(w, o, ext[1:])
-            files.append(str(o))
-        elif ext == "":
-            files += rep.write_report(w, o, tolerance)
-        else:
-            raise UsageError(
-                f"unknown output type {ext!r}; use .mtn, .glb, .gltf, .jsonl, .csv, .json or a folder", where="-o"
-            )
+    files, mtn_summary = rep.write_outputs(w, out, tolerance, compliance, first_page)
+    if mtn_summary is not None:
+        summary["mtn"] = mtn_summary
     if port is not None:
         _play(w, port, baud, compliance, torque_on, tolerance)
     if files:
@@ -156,82 +141,22 @@ def walk_command(
     elif fmt == "json":
         emit_json(list(w.records()))
     else:
-        header, rows = _csv(w)
+        header, rows = rep.samples_csv(w)
         emit_csv(header, rows)
 
 
-def _csv(w):
-    ids = w.robot.motor_ids
-    header = (
-        ["t_s", "support"]
-        + [f"q{i}_deg" for i in ids]
-        + [f"{a}_{c}_mm" for a in ("pelvis", "r_foot", "l_foot", "com", "zmp") for c in "xyz"]
-        + ["zmp_ref_x_mm", "zmp_ref_y_mm"]
-    )
-    rows = []
-    for k in range(len(w.t_s)):
-        rows.append(
-            [
-                float(w.t_s[k]),
-                str(w.support[k]),
-                *w.q_deg[k].round(4).tolist(),
-                *w.T_ground_pelvis[k, :3, 3].tolist(),
-                *w.feet["r"][k, :3, 3].tolist(),
-                *w.feet["l"][k, :3, 3].tolist(),
-                *w.com[k].tolist(),
-                *w.zmp[k].tolist(),
-                *w.zmp_ref[k].tolist(),
-            ]
-        )
-    return header, rows
-
-
-def _write_samples(w, path: Path, kind: str) -> None:
-    import json
-
-    from ..fileio import write_atomic
-
-    if kind == "jsonl":
-        data = "".join(json.dumps(r) + "\n" for r in w.records())
-    elif kind == "json":
-        data = json.dumps(list(w.records())) + "\n"
-    else:
-        from ..records.encode import csv_text
-
-        data = csv_text(*_csv(w))
-    write_atomic(path, data.encode())
-
-
 def _play(w, port: str, baud: int, compliance: int, torque_on: bool, tolerance: float) -> None:
-    from ..errors import ServoError
     from ..gait import report as rep
-    from ..motion import play, playback
+    from ..motion import play
     from ..servo.bus import Bus
     from ..servo.transport import open_transport
 
     pages, _ = rep.pages_of(w, tolerance, compliance)
-    ids = list(w.robot.motor_ids)
     bus = Bus(open_transport(port, baud))
     try:
-        off = play.torque_off(bus, ids)
-        if off:
-            if not torque_on:
-                raise ServoError(
-                    f"torque is off on ids {', '.join(map(str, off))}: nothing moved; --torque-on turns it on first",
-                    where=port,
-                )
-            err_console.print(f"note: turning the torque on for ids {', '.join(map(str, off))}", markup=False)
-            bus.torque(off, True)
-        present = play.present_positions(bus, ids)
-        first = playback.schedule(pages)[0].end
-        segs = playback.schedule(pages, start=play.start_row(present, first))
-        slopes = {pg.number: {i: 2 ** pg.compliance[i] for i in ids} for pg in pages}
-        err_console.print(
-            f"walking {w.summary['distance_mm']:.0f} mm in {segs[-1].t_end:.1f} s (the first move takes "
-            f"{segs[0].move_s:.1f} s from where the servos are)",
-            markup=False,
-        )
-        play.play(bus, segs, ids, slopes)
+        err_console.print(f"walking {w.summary['distance_mm']:.0f} mm", markup=False)
+        say = lambda m: err_console.print(m, markup=False)  # noqa: E731
+        play.play_pages(bus, pages, list(w.robot.motor_ids), torque_on, say=say, offer_anyway=False)
     except KeyboardInterrupt:
         err_console.print("stopped: the servos hold their last goal", markup=False)
         raise typer.Exit(130) from None

@@ -2,83 +2,20 @@
 
 from __future__ import annotations
 
-import json
 import time
 from pathlib import Path
-from typing import Any, Optional
+from typing import Optional
 
 import numpy as np
 import typer
 
 from ..errors import UsageError
 from ..fileio import check_writable
-from ..kinematics import tree_of
+from ..kinematics import reach as R
 from ..kinematics import workspace as W
 from ..kinematics.chains import LENGTHS
-from ..kinematics.numeric_ik import NumericIK
-from ..model import pose as posemod
 from . import options as opt
 from .common import emit_json, err_console, handle_errors, warn
-
-LIMB_FRAMES = {
-    "r_leg": ("pelvis", {"r_foot": "foot", "r_ankle": "ankle"}),
-    "l_leg": ("pelvis", {"l_foot": "foot", "l_ankle": "ankle"}),
-    "r_arm": ("torso", {"r_hand": "hand"}),
-    "l_arm": ("torso", {"l_hand": "hand"}),
-}
-
-
-def _spec(
-    robot,
-    chain: str,
-    frame: str | None,
-    relative_to: str | None,
-    lengths: dict[str, float] | None,
-    limits_deg: np.ndarray,
-    builtin_geometry: bool,
-) -> tuple[W.Spec, str, str]:
-    ids_all = robot.motor_ids
-    if chain in LIMB_FRAMES and builtin_geometry:
-        base, frames = LIMB_FRAMES[chain]
-        frame = frame or next(iter(frames))
-        rel = relative_to or base
-        if frame in frames and rel == base:
-            ids = W.limb_spec(chain, frames[frame], np.zeros((1, 2))).ids
-            lim = np.radians(limits_deg[[ids_all.index(i) for i in ids]])
-            return W.limb_spec(chain, frames[frame], lim, lengths), frame, rel
-    if lengths:
-        raise UsageError("link-length sweeps need a built-in limb (r_leg, l_leg, r_arm, l_arm) in its base frame")
-    if chain in LIMB_FRAMES:
-        base, frames = LIMB_FRAMES[chain]
-        a, b = base, frame or next(iter(frames))
-    elif ":" in chain:
-        a, b = chain.split(":", 1)
-        b = frame or b
-    else:
-        raise UsageError(f"unknown chain {chain!r}; use r_leg, l_leg, r_arm, l_arm or FRAME:FRAME", where="--chain")
-    rel = relative_to or a
-    tree = tree_of(robot)
-    solver = NumericIK(tree, b, rel)
-    cols = list(solver.joint_index)
-    lim = np.radians(limits_deg[cols])
-    q_rest = np.radians(posemod.init_pose(robot))
-    # a radius that bounds every reachable point: the lengths of the parts on the path
-    path = set(solver.path_to_root(tree.frame(b).part)) ^ set(solver.path_to_root(tree.frame(rel).part))
-    bound = sum(float(np.linalg.norm(tree.parts[i].T[:3, 3])) for i in path)
-    bound += float(np.linalg.norm(tree.frame(b).offset[:3, 3])) + float(np.linalg.norm(tree.frame(rel).offset[:3, 3]))
-
-    def full(q: np.ndarray) -> np.ndarray:
-        Q = np.tile(q_rest, (len(q), 1))
-        Q[:, cols] = q
-        return Q
-
-    def fk_pos(q):
-        return tree.relative([b], full(q), rel)[b][1][:, :3, 3]
-
-    def fk_rot(q):
-        return tree.relative([b], full(q), rel)[b][1][:, :3, :3]
-
-    return W.Spec(solver.joints, lim, fk_pos, fk_rot, np.zeros(3), bound + 1.0), b, rel
 
 
 def _parse_sweep(text: str) -> tuple[str, np.ndarray]:
@@ -181,7 +118,7 @@ def workspace_command(
     same = robot.parts == builtin().parts
     cons = W.Constraint.parse(constraint)
     limits_deg = robot.limits_deg()
-    spec, frame_name, rel = _spec(robot, chain, frame, relative_to, None, limits_deg, same)
+    spec, frame_name, rel = R.chain_spec(robot, chain, frame, relative_to, None, limits_deg, same)
     if method not in ("auto", "ik", "reject"):
         raise UsageError(f"unknown method {method!r}; use auto, ik or reject", where="--constraint-method")
     use_ik = cons is not None and method != "reject" and chain in ("r_leg", "l_leg") and same and rel == "pelvis"
@@ -221,7 +158,7 @@ def workspace_command(
 
     try:
         acc, elapsed = run(spec, "sampling")
-        report = _report(
+        report = R.report(
             acc, chain, frame_name, rel, sampler, seed, voxel, constraint, engine, elapsed, spec, limits_deg, robot
         )
         report["constraint_method"] = ("ik" if use_ik else "reject") if constraint else None
@@ -230,15 +167,7 @@ def workspace_command(
             name, values = _parse_sweep(sweep_param)
             sweep_rows = []
             for v in values:
-                if name in LENGTHS:
-                    s2, _, _ = _spec(robot, chain, frame, relative_to, {name: float(v)}, limits_deg, same)
-                else:
-                    mid, which = int(name[2:].split(".")[0]), name.split(".")[1]
-                    if mid not in robot.motor_ids:
-                        raise UsageError(f"id {mid} is not a motor", where="--sweep")
-                    ld = limits_deg.copy()
-                    ld[robot.motor_ids.index(mid), 0 if which == "min" else 1] = v
-                    s2, _, _ = _spec(robot, chain, frame, relative_to, None, ld, same)
+                s2 = R.parameter_spec(robot, chain, frame, relative_to, name, float(v), limits_deg, same)
                 a2, _ = run(s2, f"{name}={v:g}")
                 sweep_rows.append(
                     {
@@ -253,7 +182,7 @@ def workspace_command(
     except KeyboardInterrupt:
         err_console.print("interrupted: no report written", markup=False)
         raise typer.Exit(130) from None
-    from ..scene.workspace_report import write_report
+    from ..scene.workspace_report import write_report, write_sweep
 
     pts = np.concatenate(acc.points) if acc.points else np.zeros((0, 3))
     occ = acc.occupied.reshape(acc.grid.shape)
@@ -265,84 +194,7 @@ def workspace_command(
         )
     files = write_report(out, report, occ, acc.grid.origin, voxel, pts)
     if sweep_rows:
-        _write_sweep(out, sweep_rows)
+        write_sweep(out, sweep_rows)
         files += ["sweep.csv", "sweep.png"]
     report["files"] = sorted(files)
     emit_json({k: v for k, v in report.items() if k not in ("orientation_deg",)})
-
-
-def _report(
-    acc: W.Accumulator, chain, frame, rel, sampler, seed, voxel, constraint, engine, elapsed, spec, limits_deg, robot
-) -> dict[str, Any]:
-    v3 = voxel**3
-    n = acc.samples
-    marks = sorted(acc.milestones)
-    occ_flat = np.nonzero(acc.occupied)[0]
-    hull = W.convex_hull_volume(acc.grid.centers(occ_flat)) if len(occ_flat) else 0.0
-    pry = {}
-    for i, k in enumerate(("pitch", "roll", "yaw")):
-        pry[k] = {
-            "min": float(acc.pry_min[i]) if acc.oriented else None,
-            "max": float(acc.pry_max[i]) if acc.oriented else None,
-            "bin_edges": W.PRY_BINS[i].tolist(),
-            "counts": acc.hist[i].tolist(),
-        }
-    ok = acc.kept > 0
-    return {
-        "chain": chain,
-        "frame": frame,
-        "relative_to": rel,
-        "joint_ids": list(spec.ids),
-        "limits_deg": {str(m): list(map(float, limits_deg[robot.motor_ids.index(m)])) for m in spec.ids},
-        "sampler": sampler,
-        "seed": seed,
-        "engine": engine,
-        "samples": n,
-        "accepted_samples": acc.kept,
-        "constraint": constraint,
-        "voxel_mm": voxel,
-        "voxel_count": acc.voxel_count(),
-        "voxel_volume_mm3": acc.voxel_count() * v3,
-        "voxel_volume_quarter_mm3": acc.milestones.get(n // 4, 0) * v3,
-        "voxel_volume_half_mm3": acc.milestones.get(n // 2, 0) * v3,
-        "convergence": {"samples": marks, "voxel_volume_mm3": [acc.milestones[m] * v3 for m in marks]},
-        "convex_hull_volume_mm3": hull,
-        "bbox_mm": [acc.lo.tolist(), acc.hi.tolist()] if ok else None,
-        "extents_mm": dict(zip("xyz", (acc.hi - acc.lo).tolist())) if ok else None,
-        "reach_mm": acc.reach,
-        "orientation_samples": acc.oriented,
-        "orientation_deg": pry,
-        "elapsed_s": elapsed,
-        "samples_per_s": n / elapsed if elapsed > 0 else None,
-    }
-
-
-def _write_sweep(out: Path, rows: list[dict[str, Any]]) -> None:
-    import io
-
-    from ..fileio import write_atomic
-
-    lines = ["parameter,value,voxel_volume_mm3,reach_mm,accepted_samples"]
-    lines += [
-        f"{r['parameter']},{r['value']!r},{r['voxel_volume_mm3']!r},{r['reach_mm']!r},{r['accepted_samples']}"
-        for r in rows
-    ]
-    write_atomic(out / "sweep.csv", ("\n".join(lines) + "\n").encode())
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    fig, ax = plt.subplots(figsize=(6, 4), dpi=100)
-    ax.plot([r["value"] for r in rows], [r["voxel_volume_mm3"] / 1e3 for r in rows], "o-")
-    ax.set_xlabel(rows[0]["parameter"])
-    ax.set_ylabel("voxel volume (cm³)")
-    ax.grid(alpha=0.3)
-    buf = io.BytesIO()
-    fig.tight_layout()
-    fig.savefig(buf, format="png")
-    plt.close(fig)
-    write_atomic(out / "sweep.png", buf.getvalue())
-    report = json.loads((out / "report.json").read_text())
-    report["sweep"] = rows
-    write_atomic(out / "report.json", (json.dumps(report, indent=2) + "\n").encode())

@@ -190,4 +190,85 @@ def _timeline(w: Walk, path: Path) -> None:
     _save(fig, path)
 
 
-__all__ = ["LEG_COMPLIANCE", "pages_of", "write_glb", "write_mtn", "write_report"]
+def samples_csv(w) -> tuple[list[str], list[list]]:
+    """``(header, rows)``: one row a sample (time, support, angles, pelvis, feet, CoM, ZMP)."""
+    ids = w.robot.motor_ids
+    header = (
+        ["t_s", "support"]
+        + [f"q{i}_deg" for i in ids]
+        + [f"{a}_{c}_mm" for a in ("pelvis", "r_foot", "l_foot", "com", "zmp") for c in "xyz"]
+        + ["zmp_ref_x_mm", "zmp_ref_y_mm"]
+    )
+    rows = []
+    for k in range(len(w.t_s)):
+        rows.append(
+            [
+                float(w.t_s[k]),
+                str(w.support[k]),
+                *w.q_deg[k].round(4).tolist(),
+                *w.T_ground_pelvis[k, :3, 3].tolist(),
+                *w.feet["r"][k, :3, 3].tolist(),
+                *w.feet["l"][k, :3, 3].tolist(),
+                *w.com[k].tolist(),
+                *w.zmp[k].tolist(),
+                *w.zmp_ref[k].tolist(),
+            ]
+        )
+    return header, rows
+
+
+def write_samples(w, path, kind: str) -> None:
+    """The samples as ``jsonl``, ``json`` or ``csv``, written atomically."""
+    import json
+
+    from ..fileio import write_atomic
+
+    if kind == "jsonl":
+        data = "".join(json.dumps(r) + "\n" for r in w.records())
+    elif kind == "json":
+        data = json.dumps(list(w.records())) + "\n"
+    else:
+        from ..records.encode import csv_text
+
+        data = csv_text(*samples_csv(w))
+    write_atomic(path, data.encode())
+
+
+def write_outputs(w, outs, tolerance: float, compliance: int, first_page: int) -> tuple[list[str], dict | None]:
+    """Every output of ``walk -o`` by its extension: ``.mtn``/``.bin`` pages, ``.glb``/``.gltf``
+    animation, ``.jsonl``/``.csv``/``.json`` samples, a folder (no extension): the report. The
+    files written, and the ``.mtn`` writer's summary when one was written."""
+    from ..errors import UsageError
+
+    files: list[str] = []
+    mtn_summary = None
+    for o in outs:
+        ext = o.suffix.lower()
+        if ext in (".mtn", ".bin"):
+            mtn_summary = write_mtn(w, o, tolerance, compliance, first_page)
+            files.append(str(o))
+        elif ext in (".glb", ".gltf"):
+            write_glb(w, o)
+            files.append(str(o))
+        elif ext in (".jsonl", ".csv", ".json"):
+            write_samples(w, o, ext[1:])
+            files.append(str(o))
+        elif ext == "":
+            files += write_report(w, o, tolerance)
+        else:
+            raise UsageError(
+                f"unknown output type {ext!r}; use .mtn, .bin, .glb, .gltf, .jsonl, .csv, .json or a folder", where="-o"
+            )
+    return files, mtn_summary
+
+
+__all__ = [
+    "LEG_COMPLIANCE",
+    "pages_of",
+    "samples_csv",
+    "write_glb",
+    "write_mtn",
+    "write_outputs",
+    "write_report",
+    "write_samples",
+]

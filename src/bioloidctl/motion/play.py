@@ -1,7 +1,7 @@
-"""Play scheduled key frames on a bus: the first move from where the servos are, at the step's
-time (never at full speed), each page's compliance, one SYNC_WRITE of goal and speed a step.
-The bus is any :class:`bioloidctl.servo.bus.Bus` (passed in: this module does not import the
-servo layer)."""
+"""Play pages on a bus: the first move from where the servos are, at the step's time (never at
+full speed), each page's compliance, one SYNC_WRITE of goal and speed a step; and the checks
+before the first move (:func:`play_pages`: torque and error bits). The bus is a
+:class:`bioloidctl.servo.bus.Bus`; what ``motion play`` and ``walk --port`` both do."""
 
 from __future__ import annotations
 
@@ -63,4 +63,53 @@ def play(
             sleep(wait)
 
 
-__all__ = ["play", "present_positions", "start_row", "torque_off"]
+def play_pages(
+    bus,
+    pages: list,
+    ids: list[int],
+    torque_on: bool = False,
+    anyway: bool = False,
+    say: Callable[[str], None] = lambda _m: None,
+    on_step: Callable[[object], None] | None = None,
+    offer_anyway: bool = True,
+) -> list:
+    """Play ``pages`` on the servos ``ids`` as the controller would, after the checks: an id with
+    an error bit set stops it (unless ``anyway``), an id with its torque off too (unless
+    ``torque_on``, which turns it on and says so, or ``anyway``); the first move starts from the
+    present positions and takes its step's time. ``say`` gets the notes; ``offer_anyway``: the
+    messages name ``--anyway`` (a command without it says so). Returns the schedule played
+    (:func:`~bioloidctl.motion.playback.schedule`)."""
+    from ..errors import ServoError
+    from ..servo.pose import readiness, servo_states
+
+    segs = playback.schedule(pages)
+    if not segs:
+        raise ServoError("nothing to play: the pages have no steps")
+    states = servo_states(bus, ids)
+    off, bad = readiness(states)
+    where = getattr(getattr(bus, "transport", None), "name", None)
+    regardless = "; --anyway plays regardless" if offer_anyway else ""
+    if bad and not anyway:
+        names = ", ".join(map(str, sorted(bad)))
+        raise ServoError(f"ids {names} report errors (servo doctor): nothing sent{regardless}", where=where)
+    if off:
+        if torque_on:
+            say(f"note: turning the torque on for ids {', '.join(map(str, off))}")
+            bus.torque(off, True)
+        elif not anyway:
+            raise ServoError(
+                f"torque is off on ids {', '.join(map(str, off))}: nothing sent; --torque-on turns it on{regardless}",
+                where=where,
+            )
+    present = {i: st["present_position"] for i, st in states.items()}
+    segs = playback.schedule(pages, start=start_row(present, segs[0].end))
+    slopes = {pg.number: {i: 2 ** pg.compliance[i] for i in ids if i < len(pg.compliance)} for pg in pages}
+    say(
+        f"playing {len(segs)} steps in {segs[-1].t_end:.2f} s; the first move takes {segs[0].move_s:.2f} s "
+        "from where the servos are"
+    )
+    play(bus, segs, ids, slopes, on_step=on_step)
+    return segs
+
+
+__all__ = ["play", "play_pages", "present_positions", "start_row", "torque_off"]

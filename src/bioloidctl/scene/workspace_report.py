@@ -176,3 +176,36 @@ def _markdown(r: dict[str, Any]) -> str:
         "",
     ]
     return "\n".join(lines)
+
+
+def write_sweep(out: Path, rows: list[dict[str, Any]]) -> None:
+    """``sweep.csv`` and ``sweep.png`` of a parameter sweep's rows, and the rows into report.json."""
+    import io
+    import json
+
+    from ..fileio import write_atomic
+
+    lines = ["parameter,value,voxel_volume_mm3,reach_mm,accepted_samples"]
+    lines += [
+        f"{r['parameter']},{r['value']!r},{r['voxel_volume_mm3']!r},{r['reach_mm']!r},{r['accepted_samples']}"
+        for r in rows
+    ]
+    write_atomic(out / "sweep.csv", ("\n".join(lines) + "\n").encode())
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(6, 4), dpi=100)
+    ax.plot([r["value"] for r in rows], [r["voxel_volume_mm3"] / 1e3 for r in rows], "o-")
+    ax.set_xlabel(rows[0]["parameter"])
+    ax.set_ylabel("voxel volume (cm³)")
+    ax.grid(alpha=0.3)
+    buf = io.BytesIO()
+    fig.tight_layout()
+    fig.savefig(buf, format="png")
+    plt.close(fig)
+    write_atomic(out / "sweep.png", buf.getvalue())
+    report = json.loads((out / "report.json").read_text())
+    report["sweep"] = rows
+    write_atomic(out / "report.json", (json.dumps(report, indent=2) + "\n").encode())
