@@ -240,6 +240,18 @@ def test_toss_mode_scan_and_read(controller, cli):
     assert "205" in r.out  # id 1 at the init pose, read through the relay
 
 
+def test_every_command_that_moves_servos_says_toss_mode_stays(controller, cli):
+    """servo commands said the controller stays in toss mode until reset; motion play, walk --port
+    (and view --port) through cm510: said nothing."""
+    port = f"cm510:{controller}"
+    r = cli("motion", "play", str(data_file(OFFICIAL)), "--page", "1", "--port", port, "--torque-on")
+    assert r.code == 0, r.err
+    assert "toss mode" in r.err and "until reset" in r.err
+    r = cli("walk", "--steps", "1", "--port", port, "--torque-on")
+    assert r.code == 0, r.err
+    assert "toss mode" in r.err and "until reset" in r.err
+
+
 def test_play_moves_the_simulated_servos(controller, cli):
     r = cli("controller", "play", "1", "--port", controller, "--wait")
     assert r.code == 0, r.err

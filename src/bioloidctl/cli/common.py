@@ -64,6 +64,26 @@ def progress_bar(what: str, total: int | None = None) -> Iterator[Callable[..., 
         yield update
 
 
+def open_servo_bus(port: str, baud: int, **bus_kw):
+    """The servo bus of ``port`` for a command that moves or reads servos, with the notes a user
+    needs: an adapter's slow latency timer, and that ``cm510:`` leaves the controller in toss
+    mode until reset (said after the port opened: a port that does not open says only that)."""
+    from ..servo.bus import Bus
+    from ..servo.transport import latency_warning, open_transport
+
+    if not port.startswith(("sim://", "cm510:")):
+        w = latency_warning(port)
+        if w:
+            warn(w)
+    bus = Bus(open_transport(port, baud), **bus_kw)
+    if port.startswith("cm510:"):
+        warn(
+            "through the controller in toss mode (57600 bps on the PC side); it stays in toss mode "
+            "until reset (MODE button or power)"
+        )
+    return bus
+
+
 def warn(message: str) -> None:
     err_console.print(f"warning: {message}", markup=False)
 

@@ -26,6 +26,7 @@ from .common import (
     emit_jsonl,
     err_console,
     handle_errors,
+    open_servo_bus,
     parse_list,
     stdout_console,
     warn,
@@ -260,9 +261,7 @@ def play_cmd(
     Ctrl-C stops cleanly (the servos hold where they are)."""
     import json
 
-    from ..servo.bus import Bus
     from ..servo.pose import checked_goals
-    from ..servo.transport import open_transport
 
     robot = opt.load_model(model, limits)
     m = mtn.load(path)
@@ -300,7 +299,7 @@ def play_cmd(
         raise UsageError("give --port (or --dry-run)")
     from ..motion import play as playmod
 
-    bus = Bus(open_transport(port, baud))
+    bus = open_servo_bus(port, baud)
     try:
         playmod.play_pages(
             bus,

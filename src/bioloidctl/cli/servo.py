@@ -18,7 +18,7 @@ from ..servo.bus import DEFAULT_TIMEOUT_S, Bus
 from ..servo.control_table import AX12, bps_problem, load_to_percent, register, speed_to_rpm, voltage_to_volts
 from ..servo.pose import DEFAULT_MOVE_S, checked_goals, safe_move
 from ..servo.simulator import Faults, SimBus, serve_pty
-from ..servo.transport import DEFAULT_BAUD, latency_warning, open_transport, parse_ids
+from ..servo.transport import DEFAULT_BAUD, open_transport, parse_ids
 from . import options as opt
 from .appkit import App
 from .common import (
@@ -26,6 +26,7 @@ from .common import (
     emit_json,
     err_console,
     handle_errors,
+    open_servo_bus,
     progress_bar,
     serve_until_stopped,
     stdout_console,
@@ -74,17 +75,7 @@ def _bus(ctx: typer.Context) -> Bus:
     c: _Ctx = ctx.obj
     if not c.port:
         raise UsageError("give the port: bioloidctl servo --port /dev/ttyUSB0 … (or --port sim://)")
-    if not c.port.startswith(("sim://", "cm510:")):
-        w = latency_warning(c.port)
-        if w:
-            warn(w)
-    bus = Bus(open_transport(c.port, c.baud), timeout=c.timeout, retries=c.retries)
-    if c.port.startswith("cm510:"):
-        warn(
-            "through the controller in toss mode (57600 bps on the PC side); it stays in toss mode "
-            "until reset (MODE button or power)"
-        )
-    return bus
+    return open_servo_bus(c.port, c.baud, timeout=c.timeout, retries=c.retries)
 
 
 def _fmt(ctx: typer.Context, fmt: InfoFormat | None) -> InfoFormat:

@@ -11,7 +11,7 @@ import typer
 
 from ..errors import UsageError
 from . import options as opt
-from .common import err_console, handle_errors
+from .common import err_console, handle_errors, open_servo_bus
 
 
 @handle_errors
@@ -54,12 +54,11 @@ def view_command(
         raise UsageError(f"{parts} is not a folder", where="--parts")
     robot = opt.load_model(model, limits, masses)
     from ..servo.bus import Bus
-    from ..servo.transport import open_transport
     from ..view.app import serve
     from ..view.session import PoseSession
 
     def open_bus(p: str, b: int) -> Bus:
-        return Bus(open_transport(p, b))
+        return open_servo_bus(p, b)
 
     server, app = serve(
         PoseSession(robot),

@@ -10,7 +10,7 @@ import typer
 
 from ..errors import UsageError
 from . import options as opt
-from .common import emit_csv, emit_json, emit_jsonl, err_console, handle_errors
+from .common import emit_csv, emit_json, emit_jsonl, err_console, handle_errors, open_servo_bus
 
 FORMATS = ("jsonl", "json", "csv", "summary")
 
@@ -148,11 +148,9 @@ def walk_command(
 def _play(w, port: str, baud: int, compliance: int, torque_on: bool, tolerance: float) -> None:
     from ..gait import report as rep
     from ..motion import play
-    from ..servo.bus import Bus
-    from ..servo.transport import open_transport
 
     pages, _ = rep.pages_of(w, tolerance, compliance)
-    bus = Bus(open_transport(port, baud))
+    bus = open_servo_bus(port, baud)
     try:
         err_console.print(f"walking {w.summary['distance_mm']:.0f} mm", markup=False)
         say = lambda m: err_console.print(m, markup=False)  # noqa: E731
