@@ -351,3 +351,44 @@ def test_port_auto_takes_the_only_port(monkeypatch):
     monkeypatch.setattr(T, "serial_ports", lambda: [])
     with pytest.raises(PortError, match="no serial port found"):
         T.resolve_port("auto")
+
+
+def test_the_emulated_player_never_writes_a_disabled_id():
+    """A page whose file disables ids 1–6 (a legs-only file): the player drives the legs and never
+    writes the arms' goal position (#25 item 4)."""
+    from bioloidctl.controller.emulator import CM510
+    from bioloidctl.motion import image as img
+    from bioloidctl.motion.pages import Page, Step
+    from bioloidctl.servo.simulator import SimBus
+
+    enable = (0,) + (0,) * 6 + (1,) * 12 + (0,) * 7  # ids 7–18 only
+    steps = (Step(tuple([512] * 7 + [600] * 12 + [512] * 7), 0.0, 0.5),)
+    page = Page(number=5, name="legs", steps=steps, next=0, exit=0, repeat=1, speed_rate=1.0)
+    flash = img.splice(img.empty_page() * img.CM510_PAGES, {5: page}, enable)
+    now = [0.0]
+    bus = SimBus.with_ids(range(1, 19))
+    c = CM510(bus, flash, clock=lambda: now[0])
+    for i in range(1, 19):
+        s = bus.by_id(i)[0]
+        s._set(24, 1)  # torque on
+        s._set(30, 300)  # a goal the player must not touch on the disabled ids
+    writes = []
+
+    def spy(servo_id, original):
+        def _set(address, value):
+            if address == 30:
+                writes.append((servo_id, value))
+            return original(address, value)
+
+        return _set
+
+    for i in range(1, 7):  # every write to an arm's goal is seen
+        s = bus.by_id(i)[0]
+        s._set = spy(i, s._set)
+    c.feed(b"play 5\r\n")
+    for _ in range(200):
+        now[0] += 0.01
+        c.tick()
+    assert writes == []
+    assert [bus.by_id(i)[0]._get(30) for i in range(1, 7)] == [300] * 6
+    assert [bus.by_id(i)[0]._get(30) for i in range(7, 19)] == [600] * 12

@@ -93,6 +93,7 @@ class _Playing:
     played: timing.Played
     stop: bool = False
     last_tick: int = 0
+    driven: np.ndarray | None = None  # the ids the pages drive (26 flags): the others are never written
 
 
 class CM510:
@@ -357,7 +358,7 @@ class CM510:
                 s.update()
                 s._set(24, 1)
         played = timing.play(pages, self._present() if start is None else start, driven)
-        self.playing = _Playing(chain, self.clock(), played)
+        self.playing = _Playing(chain, self.clock(), played, driven=driven)
 
     def tick(self) -> None:
         """Write the goals of every player tick due by now."""
@@ -370,6 +371,8 @@ class CM510:
         if k > pl.last_tick:
             row = pl.played.pos[k]
             for i in range(1, 26):
+                if pl.driven is not None and not pl.driven[i]:
+                    continue  # a disabled id of the page: the player leaves it alone
                 for s in self.bus.by_id(i):
                     if s.regs[24]:
                         s.update()
