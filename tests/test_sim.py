@@ -3,6 +3,7 @@ stability test, and ``bioloidctl sim`` end to end."""
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import math
 
@@ -265,3 +266,47 @@ def test_mujoco_warnings_leave_no_log_file_in_the_users_folder(tmp_path, monkeyp
     mujoco.mj_step(m, d)
     assert any("unstable" in w for w in sim.WARNINGS)
     assert not (tmp_path / "MUJOCO_LOG.TXT").exists()
+
+
+def test_a_page_starts_from_the_ready_pose_and_disabled_ids_hold(robot, tmp_path):
+    """--from auto: standing, a page starts in the file's ready pose and its first step moves from
+    there in its own time; ids the file disables are never driven (#25 items 3, 4)."""
+    pytest.importorskip("mujoco", reason="the sim extra (mujoco) is not installed")
+    from bioloidctl.motion import mtn
+    from bioloidctl.sim import jobs
+
+    m = mtn.load(data_file("motions/bio_prm_humanoidtypea_en.mtn"))
+    assert jobs.ready_page(m) == 31
+    ready = m.page(31).steps[-1].positions
+    j = jobs.motion_job(robot, m, 33, source="x")
+    assert j.label["from"] == "page 31" and j.label["pages"][0] == 33
+    first = playback_deg(robot, ready)
+    assert np.allclose(j.target_deg[0], first)  # t = 0: the ready pose, not page 33's first key frame
+    cold = jobs.motion_job(robot, m, 33, from_="first")
+    assert np.allclose(cold.target_deg[0], playback_deg(robot, m.page(33).steps[0].positions))
+    # a file that disables the arms: they hold the start pose however the page moves them
+    arms_off = tuple(0 if 1 <= i <= 6 else e for i, e in enumerate(m.enable))
+    legs_only = dataclasses.replace(m, enable=arms_off)
+    lj = jobs.motion_job(robot, legs_only, 1)  # the bow, which swings the arms
+    cols = [robot.motor_ids.index(i) for i in range(1, 7)]
+    assert np.allclose(lj.target_deg[:, cols], lj.target_deg[0, cols])
+    assert not np.allclose(jobs.motion_job(robot, m, 1).target_deg[:, cols], lj.target_deg[0, cols])
+    with pytest.raises(Exception, match="--from"):
+        jobs.start_row(robot, m, "nope")
+
+
+def playback_deg(robot, positions):
+    from bioloidctl.motion import playback
+
+    return playback.model_angles(robot.motor_ids, np.asarray([positions], dtype=float))[0]
+
+
+def test_sim_motion_from_and_linked_from(cli):
+    pytest.importorskip("mujoco", reason="the sim extra (mujoco) is not installed")
+    f = str(data_file("motions/bio_prm_humanoidtypea_en.mtn"))
+    r = cli("sim", "motion", f, "--page", "33", "--format", "json", "--hold", "0")
+    assert r.code == 0, r.err
+    rep = json.loads(r.out)
+    assert rep["from"] == "page 31" and rep["linked_from"] == [32]
+    r = cli("sim", "motion", f, "--page", "33", "--from", "sideways")
+    assert r.code == 2 and "--from" in r.err

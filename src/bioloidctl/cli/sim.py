@@ -103,6 +103,16 @@ def pose_cmd(
     _emit([res.report], fmt or ("table" if _terminal() else "json"), False)
 
 
+def _linked_from(m) -> dict[int, list[int]]:
+    """``{page: [pages whose next or exit link goes there]}`` (other pages only)."""
+    out: dict[int, list[int]] = {}
+    for p in m.pages:
+        if p.steps:
+            for k in {p.next, p.exit} - {0, p.number}:
+                out.setdefault(k, []).append(p.number)
+    return out
+
+
 def _pages(m, numbers: list[int], all_pages: bool, where: str) -> list[int]:
     if all_pages:
         return [p.number for p in m.pages if p.steps and p.name.strip()]
@@ -124,6 +134,12 @@ def motion_cmd(
     hold: float = typer.Option(1.0, "--hold", help="Hold the last pose this long after the page (s)."),
     start: str = typer.Option(
         "auto", "--start", help="auto (get-up pages lie on front/back, others stand), stand, prone or supine."
+    ),
+    from_: str = typer.Option(
+        "auto",
+        "--from",
+        help="Standing, the pose the robot starts in: auto (the file's ready page — Walk Ready, Ready, Balance — "
+        "else init), a page number (its last key frame), init, zero, or first (the page's own first key frame).",
     ),
     force: bool = typer.Option(
         False,
@@ -170,6 +186,8 @@ def motion_cmd(
     _start(start, True)
     if not page and not all_pages:
         raise UsageError("give --page N (one or more) or --all-pages")
+    if not (from_ in ("auto", "first", "init", "zero") or from_.isdigit()):
+        raise UsageError(f"unknown start pose {from_!r}; use auto, first, a page number, init or zero", where="--from")
     if page and all_pages:
         raise UsageError("give --page N or --all-pages, not both", where="--all-pages")
     if scheduler is not None and engine != "dask":
@@ -180,8 +198,12 @@ def motion_cmd(
     job_list: list[jobs.Job] = []
     for f in files:
         m = mtn.load(f)
+        linked = _linked_from(m)
         for n in _pages(m, page, all_pages, str(f)):
-            job_list.append(jobs.motion_job(robot, m, n, loops, exit_page, hold, start, str(f)))
+            job = jobs.motion_job(robot, m, n, loops, exit_page, hold, start, str(f), from_)
+            if linked.get(n):  # a page the controller reaches through another's link, not on its own
+                job.label["linked_from"] = linked[n]
+            job_list.append(job)
     if force:
         for j in job_list:
             v = posemod.limit_violations(robot, j.target_deg)
@@ -246,8 +268,9 @@ def _emit(reports: list[dict[str, Any]], fmt: str, many: bool) -> None:
         rows = []
         for r in reports:
             head = [str(r.get("page", "")), r.get("name", "").strip()] if pages else []
+            tail = [", ".join(map(str, r.get("linked_from", [])))] if pages else []
             if "error" in r:
-                rows.append([*head, "", "error: " + r["error"], "", "", "", "", ""])
+                rows.append([*head, "", "error: " + r["error"], "", "", "", "", "", *tail])
                 continue
             tx, ty = r["travel_mm"]
             fa = "" if r["fell_at_s"] is None else number(r["fell_at_s"], 2)
@@ -262,6 +285,7 @@ def _emit(reports: list[dict[str, Any]], fmt: str, many: bool) -> None:
                     number(r["turn_deg"], 0),
                     number(r["foot_slip_mm"]),
                     zm,
+                    *tail,
                 ]
             )
         header = [
@@ -273,6 +297,7 @@ def _emit(reports: list[dict[str, Any]], fmt: str, many: bool) -> None:
             "turn °",
             "slip mm",
             "ZMP margin mm",
+            *(["linked from"] if pages else []),
         ]
         if fmt == "markdown":
             lines = ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)]

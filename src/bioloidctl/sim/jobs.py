@@ -43,6 +43,54 @@ def start_for(name: str) -> str:
     return "stand"
 
 
+#: page names that hold a file's ready pose, in the order they are preferred
+READY_NAMES = ("walkready", "ready", "balance", "standup", "stand")
+
+
+def ready_page(m: Motion) -> int | None:
+    """The page of ``m`` whose name says it holds the ready pose ("Walk Ready", "Ready",
+    "Balance", …; the first such name in :data:`READY_NAMES` order), or ``None``."""
+    named = {}
+    for p in m.pages:
+        if p.steps and p.name.strip():
+            key = p.name.lower().replace(" ", "").replace("_", "").replace("-", "")
+            named.setdefault(key, p.number)
+    for want in READY_NAMES:
+        if want in named:
+            return named[want]
+    return None
+
+
+def start_row(robot: Robot, m: Motion, how: str, where: str | None = None) -> tuple[np.ndarray | None, str]:
+    """The 26 positions a page starts from and what they are: ``auto`` the file's ready page's
+    last key frame (:func:`ready_page`), else the model's init pose; ``first`` none (the page
+    starts in its own first key frame, cold); a page number (its last key frame); ``init`` or
+    ``zero`` (the model's named pose)."""
+    how = str(how).strip().lower()
+    if how == "first":
+        return None, "first"
+    if how == "auto":
+        k = ready_page(m)
+        if k is not None:
+            return np.asarray(m.page(k).steps[-1].positions, dtype=np.float64), f"page {k}"
+        how = "init"
+    if how.isdigit():
+        k = int(how)
+        if k not in {p.number for p in m.pages} or not m.page(k).steps:
+            raise SimulationError(f"--from {k}: no page {k} with steps", where=where)
+        return np.asarray(m.page(k).steps[-1].positions, dtype=np.float64), f"page {k}"
+    if how in posemod.NAMED_POSES:
+        from ..ax12 import position_from_deg
+
+        q = posemod.named_pose(robot, how)
+        row = np.full(26, 512.0)
+        for j, mid in enumerate(robot.motor_ids):
+            if mid < 26:
+                row[mid] = float(position_from_deg(q[j]))
+        return row, how
+    raise SimulationError(f"--from {how!r}: use auto, first, a page number, init or zero", where=where)
+
+
 def pose_job(robot: Robot, q_deg: np.ndarray, seconds: float, start: str = "stand") -> Job:
     """Hold pose ``q_deg`` (``(n,)``, degrees) for ``seconds``."""
     K = max(1, round(seconds / CONTROL_DT_S))
@@ -59,23 +107,31 @@ def motion_job(
     hold_s: float = 1.0,
     start: str = "auto",
     source: str | None = None,
+    from_: str = "auto",
 ) -> Job:
     """Play ``page`` of ``m`` and its linked pages (a loop ``loops`` times, then the exit page)
-    with the controller's step interpolation, then hold the last pose ``hold_s``."""
+    with the controller's step interpolation, then hold the last pose ``hold_s``. Standing, the
+    robot starts in the pose ``from_`` names (:func:`start_row`: by default the file's ready
+    pose) and the first step moves from there in its own time, as the firmware moves from the
+    present pose; lying (a get-up), it starts in the page's first key frame. Ids the file does
+    not enable are never driven: they hold the start pose."""
     m.page(page)  # "no page N" before anything else
     pages = playback.sequence_loops(m, page, loops, take_exit)
     if not any(p.steps for p in pages):
         raise SimulationError(f"page {page} has no steps", where=source)
-    _, pos, pg, _ = playback.sample(playback.schedule(pages), 1.0 / CONTROL_DT_S)
+    name = m.page(page).name
+    placement = start_for(name) if start == "auto" else start
+    begin, began = start_row(robot, m, from_, source) if placement == "stand" else (None, "first")
+    segs = playback.schedule(pages, start=begin, enable=m.enable)
+    _, pos, pg, _ = playback.sample(segs, 1.0 / CONTROL_DT_S)
     q = playback.model_angles(robot.motor_ids, pos)
     slope = playback.page_slopes(m, robot.motor_ids, pg)
     extra = max(0, round(hold_s / CONTROL_DT_S))
     if extra:
         q = np.vstack([q, np.tile(q[-1], (extra, 1))])
         slope = np.vstack([slope, np.tile(slope[-1], (extra, 1))])
-    name = m.page(page).name
-    label = {"file": source, "page": page, "name": name, "pages": [p.number for p in pages]}
-    return Job(q, slope, start_for(name) if start == "auto" else start, label)
+    label = {"file": source, "page": page, "name": name, "pages": [p.number for p in pages], "from": began}
+    return Job(q, slope, placement, label)
 
 
 def check_limits(robot: Robot, job: Job) -> None:
@@ -172,4 +228,15 @@ def animation(robot: Robot, res: SimResult, path: Path) -> None:
     gltf.write(scene, path, [with_root_motion(anim, scene, T_g_w)])
 
 
-__all__ = ["Job", "motion_job", "pose_job", "report_of", "run", "start_for", "write_outputs"]
+__all__ = [
+    "Job",
+    "READY_NAMES",
+    "motion_job",
+    "pose_job",
+    "ready_page",
+    "report_of",
+    "run",
+    "start_for",
+    "start_row",
+    "write_outputs",
+]
