@@ -7,7 +7,9 @@ Keys: ``realtime_factor`` (simulated seconds per wall second of ``sim motion`` o
 — one core, best of ``--repeat``, measurement and contact analysis included), ``realtime_factor_min``
 (the worst of the repeats), ``physics_only_realtime_factor`` (the same targets stepped with no
 measurement: the ceiling), ``build_model_s`` (robot → MJCF → ``MjModel``, best of ``--repeat``),
-``sim_seconds``, ``fell`` and ``travel_mm`` (what the run found). Target: ``realtime_factor`` ≥ 50.
+``sim_seconds``, ``fell`` and ``travel_mm`` (what the run found), ``randomized_runs_per_s`` (16
+runs of the same job under ``--randomize`` physics, on every core: ``cores``) and
+``randomized_stood_fraction``. Target: ``realtime_factor`` ≥ 50.
 No peer: nothing else simulates this robot. Without the official file (``../shared/data``) the
 init pose is held for 6 s instead (``motion`` says which).
 """
@@ -73,6 +75,14 @@ def main() -> None:
             mujoco.mj_step(m_, d, 2)
 
     t_phys = best(physics_only, a.repeat)
+    import time
+
+    from bioloidctl.engines import local_mapper
+
+    n_random = 16
+    t = time.perf_counter()
+    spread = jobs.randomized(robot, job, n_random, 0, 0.0, True, local_mapper())
+    t_random = time.perf_counter() - t
     print(
         json.dumps(
             {
@@ -86,6 +96,9 @@ def main() -> None:
                 "fell": rep["fell"],
                 "travel_mm": rep["travel_mm"],
                 "timestep_s": float(m_.opt.timestep),
+                "randomized_runs_per_s": n_random / t_random,
+                "randomized_stood_fraction": spread["stood_fraction"],
+                "cores": os.cpu_count(),
                 "target": "realtime_factor >= 50",
                 "mujoco": mujoco.__version__,
                 "python": platform.python_version(),

@@ -310,3 +310,37 @@ def test_sim_motion_from_and_linked_from(cli):
     assert rep["from"] == "page 31" and rep["linked_from"] == [32]
     r = cli("sim", "motion", f, "--page", "33", "--from", "sideways")
     assert r.code == 2 and "--from" in r.err
+
+
+def test_randomised_runs_are_repeatable_and_walk_ready_stands(cli):
+    """--randomize N: N runs under drawn physics; the same seed gives the same runs; the ready
+    pose stands in all 8 (#25 item 7)."""
+    pytest.importorskip("mujoco", reason="the sim extra (mujoco) is not installed")
+    f = str(data_file("motions/bio_prm_humanoidtypea_en.mtn"))
+    args = ("sim", "motion", f, "--page", "31", "--randomize", "8", "--seed", "3", "--format", "json")
+    a, b = cli(*args), cli(*args)
+    assert a.code == 0, a.err
+    ra, rb = json.loads(a.out)["randomized"], json.loads(b.out)["randomized"]
+    assert ra == rb and ra["runs"] == 8 and ra["stood_fraction"] == 1.0 and ra["seed"] == 3
+    assert {"mean", "std", "min", "max"} <= set(ra["travel_x_mm"])
+    c = json.loads(cli(*args[:-4], "--seed", "4", "--format", "json").out)["randomized"]
+    assert c["travel_x_mm"] != ra["travel_x_mm"]  # another seed, other physics
+    r = cli("sim", "motion", f, "--page", "31", "--randomize", "-1")
+    assert r.code == 2 and "--randomize" in r.err
+
+
+def test_a_perturbation_is_undone_after_its_run(robot):
+    pytest.importorskip("mujoco", reason="the sim extra (mujoco) is not installed")
+    from bioloidctl.sim import build
+    from bioloidctl.sim.randomize import applied, draw
+
+    sm = build(robot)
+    m = sm.model
+    before = [a.copy() for a in (m.geom_friction, m.dof_damping, m.dof_frictionloss, m.body_mass, m.body_inertia)]
+    p = draw(np.random.default_rng(1), m.nbody - 1, push_mps=0.2, duration_s=2.0)
+    with applied(sm, p):
+        assert m.geom_friction[sm.floor, 0] == p.floor_friction
+        assert not np.allclose(m.body_mass, before[3])
+    after = (m.geom_friction, m.dof_damping, m.dof_frictionloss, m.body_mass, m.body_inertia)
+    assert all(np.array_equal(x, y) for x, y in zip(before, after))
+    assert 0.4 <= p.floor_friction <= 1.0 and 0.8 <= p.gain <= 1.2 and abs(np.hypot(*p.push_mps) - 0.2) < 1e-12

@@ -58,6 +58,39 @@ def _forget_clients(Client, err: BaseException | None) -> None:
         err.__traceback__ = None
 
 
+_FN = None  # the function a local pool's forked workers run (inherited, not pickled)
+
+
+def _call(ab):
+    return _FN(*ab)
+
+
+def local_mapper(workers: int | None = None):
+    """A mapper ``(fn(a, b), plan) → results in plan order`` on this machine: ``workers`` forked
+    processes (default: every CPU), or this process alone for one worker or one item. ``fn``
+    need not pickle: the workers inherit it."""
+    import os
+
+    n = workers if workers is not None else (os.cpu_count() or 1)
+
+    def mapper(fn, plan):
+        global _FN
+        if n <= 1 or len(plan) <= 1:
+            for a, b in plan:
+                yield fn(a, b)
+            return
+        import multiprocessing as mp
+
+        _FN = fn
+        try:
+            with mp.get_context("fork").Pool(min(n, len(plan))) as pool:
+                yield from pool.imap(_call, plan)
+        finally:
+            _FN = None
+
+    return mapper
+
+
 def dask_mapper(scheduler: str | None, workers: int = 2):
     """A mapper ``(fn(a, b), plan) → results`` (e.g. the ``map_chunks`` of
     :func:`~bioloidctl.kinematics.workspace.sweep`) running on Dask:

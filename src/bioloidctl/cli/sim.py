@@ -149,6 +149,14 @@ def motion_cmd(
     engine: str = typer.Option("local", "--engine", help="local or dask (as workspace)."),
     scheduler: Optional[str] = typer.Option(None, "--scheduler", help="Dask scheduler (default: a local cluster)."),
     workers: int = typer.Option(2, "--workers", help="Workers of the local Dask cluster."),
+    randomize: int = typer.Option(
+        0,
+        "--randomize",
+        help="Also N runs under randomised physics (floor friction, servo gain and damping, masses, joint "
+        "friction): the report gains randomized.stood_fraction and the spread of travel and turn.",
+    ),
+    seed: int = typer.Option(0, "--seed", help="--randomize: the seed of the draws (the same seed, the same runs)."),
+    push: float = typer.Option(0.0, "--push", help="--randomize: also a horizontal kick of this speed (m/s)."),
     model: Optional[Path] = opt.ModelOpt,
     limits: Optional[Path] = opt.LimitsOpt,
     masses: Optional[Path] = opt.MassesOpt,
@@ -184,6 +192,12 @@ def motion_cmd(
         raise UsageError(f"{workers} must be in 1…256", where="--workers")
     _seconds(hold, "--hold", 0.0, 600)
     _start(start, True)
+    if not 0 <= randomize <= 10_000:
+        raise UsageError(f"{randomize} must be a number of runs in 0…10000", where="--randomize")
+    if not (math.isfinite(push) and 0 <= push <= 5):
+        raise UsageError(f"{push} must be a speed in [0, 5] m/s", where="--push")
+    if not 0 <= seed < 2**63:
+        raise UsageError(f"{seed} must be a seed in 0…2⁶³−1", where="--seed")
     if not page and not all_pages:
         raise UsageError("give --page N (one or more) or --all-pages")
     if not (from_ in ("auto", "first", "init", "zero") or from_.isdigit()):
@@ -225,6 +239,13 @@ def motion_cmd(
         reports = list(_run_all(robot, job_list, engine, scheduler, workers, force))
         if not many and "error" in reports[0]:
             raise SimulationError(reports[0]["error"])
+    if randomize:
+        from ..engines import dask_mapper, local_mapper
+
+        for j, rep in zip(job_list, reports):
+            if "error" not in rep:
+                mapper = dask_mapper(scheduler, workers) if engine == "dask" else local_mapper()
+                rep["randomized"] = jobs.randomized(robot, j, randomize, seed, push, True, mapper)
     _emit(reports, fmt, many)
 
 
@@ -265,10 +286,15 @@ def _emit(reports: list[dict[str, Any]], fmt: str, many: bool) -> None:
         from ..records.plain import number
 
         pages = any("page" in r for r in reports)  # sim motion; sim pose has no page or name
+        randomizing = any("randomized" in r for r in reports)
         rows = []
         for r in reports:
             head = [str(r.get("page", "")), r.get("name", "").strip()] if pages else []
             tail = [", ".join(map(str, r.get("linked_from", [])))] if pages else []
+            rnd = r.get("randomized")
+            if randomizing:
+                sf = None if rnd is None else rnd.get("stood_fraction")
+                tail.append("" if sf is None else f"{round(sf * rnd['runs'])}/{rnd['runs']}")
             if "error" in r:
                 rows.append([*head, "", "error: " + r["error"], "", "", "", "", "", *tail])
                 continue
@@ -298,6 +324,7 @@ def _emit(reports: list[dict[str, Any]], fmt: str, many: bool) -> None:
             "slip mm",
             "ZMP margin mm",
             *(["linked from"] if pages else []),
+            *(["stood (randomised)"] if randomizing else []),
         ]
         if fmt == "markdown":
             lines = ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)]

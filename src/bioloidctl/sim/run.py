@@ -94,12 +94,21 @@ def simulate(
     settle_s: float = 0.0,
     start_deg: np.ndarray | None = None,
     slope: np.ndarray | None = None,
+    perturb=None,
 ) -> SimResult:
     """Play ``target_deg`` ``(K, n)`` (model order, one row per controller tick of
     :data:`CONTROL_DT_S`) from the first row's pose (or ``start_deg``) placed per ``start``; a
     lying start first settles for ``settle_s`` holding that pose (not recorded). ``slope``
     ``(K, n)``: each servo's compliance slope (position units) per tick, as a page's compliance
-    sets it (default: the factory 32)."""
+    sets it (default: the factory 32). ``perturb``: a
+    :class:`~bioloidctl.sim.randomize.Perturbation` (the physics of one randomised run)."""
+    from .randomize import applied
+
+    with applied(sm, perturb):
+        return _simulate(sm, target_deg, start, settle_s, start_deg, slope, perturb)
+
+
+def _simulate(sm, target_deg, start, settle_s, start_deg, slope, perturb) -> SimResult:
     mj, m = sm.mj, sm.model
     target = np.asarray(target_deg, dtype=np.float64)
     K, n = target.shape
@@ -108,6 +117,8 @@ def simulate(
     if slope is None:
         slope = np.full((K, n), float(AX12A.compliance_slope))
     kp = AX12A.stall_torque_nm / np.radians(np.asarray(slope, dtype=np.float64) * AX12A.unit_deg)
+    if perturb is not None:
+        kp = kp * perturb.gain
     changes = np.ones(K, bool)
     changes[1:] = (kp[1:] != kp[:-1]).any(axis=1)
     d = mj.MjData(m)
@@ -144,7 +155,13 @@ def simulate(
     torso = sm.torso
     t0 = d.time
     wall = _time.perf_counter()
+    kick = -1
+    if perturb is not None and perturb.push_mps is not None:
+        kick = min(K - 1, max(0, round(perturb.push_at_s / (nsub * m.opt.timestep))))
     for k in range(K):
+        if k == kick:  # the free joint's first two dofs: the torso's horizontal velocity (world)
+            d.qvel[0] += perturb.push_mps[0]
+            d.qvel[1] += perturb.push_mps[1]
         if changes[k]:
             m.actuator_gainprm[sm.act, 0] = kp[k]
             m.actuator_biasprm[sm.act, 1] = -kp[k]
@@ -199,7 +216,8 @@ def simulate(
     feet = sites[:, sm.foot_sites] * 1e3
     corners = sites[:, sm.corner_sites.reshape(-1), :2] * 1e3
     qm = qpos[:, sm.qadr]
-    tau = afrc[:, sm.act] - sm.damping * qvel[:, sm.dadr]
+    damping = sm.damping * (perturb.damping if perturb is not None else 1.0)
+    tau = afrc[:, sm.act] - damping * qvel[:, sm.dadr]
     corner_mask = np.repeat(contact, 4, axis=1)
     margin = margins_batch(corners, corner_mask, np.nan_to_num(cop[:, :2]))
     margin[np.isnan(cop[:, 0])] = np.nan
