@@ -344,3 +344,48 @@ def test_a_perturbation_is_undone_after_its_run(robot):
     after = (m.geom_friction, m.dof_damping, m.dof_frictionloss, m.body_mass, m.body_inertia)
     assert all(np.array_equal(x, y) for x, y in zip(before, after))
     assert 0.4 <= p.floor_friction <= 1.0 and 0.8 <= p.gain <= 1.2 and abs(np.hypot(*p.push_mps) - 0.2) < 1e-12
+
+
+def test_the_model_carries_an_imu_and_sole_pads(robot, tmp_path, cli):
+    """An IMU site on the torso (gyro, accelerometer, framequat) and four touch pads a sole; the
+    sim's JSON Lines carry them; standing, the pads weigh the robot (#25 item 5)."""
+    pytest.importorskip("mujoco", reason="the sim extra (mujoco) is not installed")
+    from bioloidctl.kinematics import mass_of
+    from bioloidctl.sim import build
+
+    sm = build(robot)
+    names = set(sm.sensor)
+    assert {"imu_gyro", "imu_accel", "imu_quat"} <= names
+    assert {f"{f}_touch{k}" for f in ("r_foot", "l_foot") for k in range(1, 5)} <= names
+    r = cli("sim", "pose", "--pose", "init", "--seconds", "1", "-o", str(tmp_path / "s"), "--format", "json")
+    assert r.code == 0, r.err
+    last = json.loads((tmp_path / "s" / "pose.jsonl").read_text().splitlines()[-1])
+    weight = mass_of(robot).total_mass_g / 1000 * 9.81
+    pads = sum(sum(v) for v in last["sole_touch_n"].values())
+    assert abs(pads - weight) < 0.02 * weight
+    assert abs(np.linalg.norm(last["imu"]["accel_m_s2"]) - 9.81) < 0.2  # at rest: gravity
+    assert np.linalg.norm(last["imu"]["gyro_rad_s"]) < 0.05
+    zp, zc = last["zmp_pads_mm"], last["zmp_mm"]
+    assert np.hypot(zp[0] - zc[0], zp[1] - zc[1]) < 15  # quadrant pads: a coarse centre of pressure
+
+
+def test_pseudo_random_control_raises_no_mujoco_warning(robot):
+    """Menagerie's check: a second of pseudo-random targets across each actuator's full control
+    range, on the floor, with no MuJoCo warning (#25 item 6)."""
+    mujoco = pytest.importorskip("mujoco", reason="the sim extra (mujoco) is not installed")
+    from bioloidctl.model import pose as posemod
+    from bioloidctl.sim import build
+
+    sm = build(robot)
+    m = sm.model
+    d = mujoco.MjData(m)
+    d.qpos[:] = sm.qpos(posemod.named_pose(robot, "init"))
+    rng = np.random.default_rng(0)
+    lo, hi = m.actuator_ctrlrange[:, 0], m.actuator_ctrlrange[:, 1]
+    steps = round(1.0 / m.opt.timestep)
+    for k in range(steps):
+        if k % 20 == 0:
+            d.ctrl[:] = rng.uniform(lo, hi)
+        mujoco.mj_step(m, d)
+    assert all(w.number == 0 for w in d.warning), [(i, w.number) for i, w in enumerate(d.warning) if w.number]
+    assert np.isfinite(d.qpos).all()

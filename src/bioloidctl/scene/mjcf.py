@@ -156,6 +156,23 @@ def _lower_legs(links: list[LinkSpec], soles: dict[int, object]) -> dict[str, st
     return out
 
 
+def _quadrants(center: np.ndarray, size: np.ndarray) -> list[tuple[np.ndarray, np.ndarray]]:
+    """The four quadrants of a sole box (mm, its frame) as touch-site boxes ``(centre, half
+    size)``: a quarter of the sole each, reaching 2 mm past its edges and 3 mm past both faces,
+    so that the contact points on its bottom face (its corners, too) fall inside."""
+    nrm = int(np.argmin(size))
+    a, b = (i for i in range(3) if i != nrm)
+    out = []
+    for sa, sb in ((1, 1), (1, -1), (-1, -1), (-1, 1)):
+        c = np.asarray(center, dtype=np.float64).copy()
+        c[a] += sa * (size[a] / 4 + 1.0)  # (1 mm past the sole's edge: its corners are contact points)
+        c[b] += sb * (size[b] / 4 + 1.0)
+        half = np.empty(3)
+        half[a], half[b], half[nrm] = size[a] / 4 + 1.0, size[b] / 4 + 1.0, size[nrm] / 2 + 3.0
+        out.append((c, half))
+    return out
+
+
 def dumps(
     robot: Robot,
     tree: TreeKinematics,
@@ -179,6 +196,7 @@ def dumps(
     files: dict[str, bytes] = {}
     assets: list[str] = []
     lines: list[str] = []
+    soles: list[str] = []
 
     q0 = posemod.named_pose(robot, "init")
     ref = dict(zip(robot.motor_ids, np.radians(q0)))
@@ -222,8 +240,14 @@ def dumps(
             if ph.sole and lower.get(ln.name) == "l":
                 cls = "l_sole"
             lines.append(f'{ind}  <geom class="{cls}" name={quoteattr(name)} pos="{_vec(pos)}" size="{_vec(half)}"/>')
+            if ph.sole:  # four touch pads, a quadrant of the sole each (as a foot's FSRs)
+                soles.append(ph.foot)
+                for k, (tp, th) in enumerate(_quadrants(ph.box_center_mm, ph.box_size_mm), 1):
+                    where = f'pos="{_vec(tp * MM)}" size="{_vec(th * MM)}"'
+                    lines.append(f'{ind}  <site name="{ph.foot}_touch{k}" type="box" {where}/>')
         if ln.parent is None:
             lines.append(f"{ind}  <site name={quoteattr(ln.name)}/>")
+            lines.append(f'{ind}  <site name="imu"/>')
         for fr in frames_on.get(ln.name, []):
             lines.append(f"{ind}  <site name={quoteattr(fr.name)}{_pose_attrs(fr.T_link_frame)}/>")
         for c in children.get(ln.name, []):
@@ -248,6 +272,12 @@ def dumps(
         ang = dict(zip(robot.motor_ids, np.radians(q)))
         ctrl = [float(ang[m]) for m in sorted(jointed)]
         keys.append(f'    <key name="{pname}" qpos="{_vec(qpos)}" ctrl="{_vec(ctrl)}"/>')
+    sensors = [
+        '    <gyro name="imu_gyro" site="imu"/>',
+        '    <accelerometer name="imu_accel" site="imu"/>',
+        '    <framequat name="imu_quat" objtype="site" objname="imu"/>',
+    ]
+    sensors += [f'    <touch name="{f}_touch{k}" site="{f}_touch{k}"/>' for f in soles for k in range(1, 5)]
     fr = SOLE_FRICTION
     text = f"""<mujoco model={quoteattr(robot.name or "robot")}>
   <!-- written by bioloidctl; servo model and sources: docs/simulation.md -->
@@ -295,6 +325,10 @@ def dumps(
   <actuator>
 {chr(10).join(acts)}
   </actuator>
+
+  <sensor>
+{chr(10).join(sensors)}
+  </sensor>
 
   <keyframe>
 {chr(10).join(keys)}

@@ -63,6 +63,12 @@ class SimModel:
         mj.mj_kinematics(m, d)
         self.stand_height_mm = float(d.site_xpos[self.pelvis_site][2] * 1e3)  # the init pose's
         self.body_geoms = [i for i in range(m.ngeom) if i != self.floor]
+        # the sensors (scene/mjcf.py): the torso's IMU and four touch pads a sole
+        self.sensor = {
+            m.sensor(i).name: slice(m.sensor_adr[i], m.sensor_adr[i] + m.sensor_dim[i]) for i in range(m.nsensor)
+        }
+        self.touch_sites = np.array([[m.site(f"{f}_touch{k}").id for k in range(1, 5)] for f in self.feet])
+        self.touch_cols = np.array([[self.sensor[f"{f}_touch{k}"].start for k in range(1, 5)] for f in self.feet])
         self.geom_names = [m.geom(i).name for i in range(m.ngeom)]
 
     # -- placing a pose ---------------------------------------------------------------------------

@@ -61,7 +61,23 @@ class SimResult:
     force_n: np.ndarray
     feet: list[str]
     motor_ids: list[int]
+    imu: dict[str, np.ndarray] = field(default_factory=dict)
+    touch_n: np.ndarray | None = None
+    zmp_pads_mm: np.ndarray | None = None
     report: dict[str, Any] = field(default_factory=dict)
+
+    def _sensors(self, k: int) -> dict[str, Any]:
+        """Tick ``k``'s sensors: the torso IMU, each sole's four touch pads (N), and the ZMP the
+        pads measure (their force-weighted centres, as a foot's FSRs give it; ``zmp_mm`` is the
+        contact forces' own centre of pressure)."""
+        if self.touch_n is None:
+            return {}
+        z = self.zmp_pads_mm[k]
+        return {
+            "imu": {name: v[k].tolist() for name, v in self.imu.items()},
+            "sole_touch_n": {f: self.touch_n[k, i].tolist() for i, f in enumerate(self.feet)},
+            "zmp_pads_mm": None if np.isnan(z[0]) else z.tolist(),
+        }
 
     def records(self) -> list[dict[str, Any]]:
         """The trajectory as JSON-ready records, one per tick."""
@@ -82,6 +98,7 @@ class SimResult:
                     "angles_deg": {str(m): float(v) for m, v in zip(self.motor_ids, self.q_deg[k])},
                     "target_deg": {str(m): float(v) for m, v in zip(self.motor_ids, self.target_deg[k])},
                     "torque_nm": {str(m): float(v) for m, v in zip(self.motor_ids, self.torque_nm[k])},
+                    **self._sensors(k),
                 }
             )
         return out
@@ -139,6 +156,7 @@ def _simulate(sm, target_deg, start, settle_s, start_deg, slope, perturb) -> Sim
     qpos = np.empty((K, m.nq))
     qvel = np.empty((K, m.nv))
     afrc = np.empty((K, m.nu))
+    sens = np.empty((K, m.nsensordata))
     cop = np.full((K, 3), np.nan)
     contact = np.zeros((K, F), bool)
     force = np.zeros(K)
@@ -172,6 +190,7 @@ def _simulate(sm, target_deg, start, settle_s, start_deg, slope, perturb) -> Sim
             raise SimulationError(f"the physics went unstable (NaN) at t = {d.time - t0:.3f} s; no result")
         qvel[k] = d.qvel
         afrc[k] = d.actuator_force
+        sens[k] = d.sensordata
         xmat[k] = d.xmat[torso]
         xpos[k] = d.xpos[torso]
         sites[k] = d.site_xpos
@@ -225,6 +244,17 @@ def _simulate(sm, target_deg, start, settle_s, start_deg, slope, perturb) -> Sim
         P = np.vstack([corners[k][corner_mask[k]], pts])
         margin[k] = signed_margin(P[hull_2d(P)], cop[k, :2]) if len(P) >= 3 else np.nan
     qm = np.degrees(qm)
+    touch = sens[:, sm.touch_cols.reshape(-1)].reshape(K, len(sm.feet), 4)
+    pads = sites[:, sm.touch_sites.reshape(-1), :2].reshape(K, len(sm.feet), 4, 2) * 1e3
+    total = touch.sum(axis=(1, 2))
+    with np.errstate(invalid="ignore", divide="ignore"):  # no touch: no ZMP
+        zmp_pads = np.einsum("kfp,kfpc->kc", touch, pads) / total[:, None]
+    zmp_pads[total < MIN_FORCE_N] = np.nan
+    imu = {
+        "gyro_rad_s": sens[:, sm.sensor["imu_gyro"]],
+        "accel_m_s2": sens[:, sm.sensor["imu_accel"]],
+        "quat_wxyz": sens[:, sm.sensor["imu_quat"]],
+    }
     res = SimResult(
         np.arange(1, K + 1) * dt,
         tilt,
@@ -240,6 +270,9 @@ def _simulate(sm, target_deg, start, settle_s, start_deg, slope, perturb) -> Sim
         force,
         list(sm.feet),
         list(sm.robot.motor_ids),
+        imu=imu,
+        touch_n=touch,
+        zmp_pads_mm=zmp_pads,
     )
     res.report = summarise(res, start, wall, sm.stand_height_mm, sm.front_local)
     return res
