@@ -285,3 +285,38 @@ def test_number_options(tmp_path_factory, case, data, value):
     if p.returncode:
         assert p.stderr.strip().count("\n") == 0 or p.stderr.count("error:") == 1, (argv, p.stderr)
         assert not [q for q in tmp.rglob("*") if q.is_file()], (argv, "a file was written on failure")
+
+
+@given(
+    st.dictionaries(
+        st.sampled_from(["period_s", "steps", "step_length_mm", "lead", "compliance", "separation_mm", "nope"]),
+        st.one_of(
+            st.floats(allow_nan=True, allow_infinity=True),
+            st.integers(-(10**6), 10**6),
+            st.booleans(),
+            st.none(),
+            st.text(max_size=3),
+        ),
+        max_size=5,
+    )
+)
+def test_walk_params_files(tmp_path_factory, doc):
+    """A walk parameters file gives typed, finite values of known keys, or one line (exit 2)."""
+    import json
+
+    from bioloidctl.errors import UsageError
+    from bioloidctl.gait.walk import PARAM_KEYS, load_params
+
+    f = tmp_path_factory.mktemp("params") / "p.json"
+    f.write_text(json.dumps(doc))
+    try:
+        got = load_params(f)
+    except BioloidError as exc:
+        assert isinstance(exc, UsageError) and exc.exit_code == 2 and "\n" not in str(exc)
+        return
+    assert set(got) <= set(PARAM_KEYS)
+    for k, v in got.items():
+        if k == "lead":
+            assert v in ("r", "l", "auto")
+        elif v is not None:
+            assert isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v)

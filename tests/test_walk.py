@@ -249,3 +249,22 @@ def test_default_walk_walks_in_simulation(cli, tmp_path):
     rep = json.loads(s.out)
     assert rep["fell"] is False
     assert rep["travel_mm"][0] >= 0.8 * commanded and abs(rep["travel_mm"][1]) < 0.2 * commanded
+
+
+def test_walk_params_file_and_flags_win(cli, tmp_path):
+    """walk --params FILE takes a parameters file (what walk tune writes); a flag given
+    explicitly wins over the file; a bad file is one line and exit 2 (#26 item 2)."""
+    f = tmp_path / "p.json"
+    f.write_text(json.dumps({"params": {"period_s": 0.4, "step_length_mm": 25, "steps": 3}}))
+    a = json.loads(cli("walk", "--params", str(f), "--format", "json").out)
+    b = json.loads(cli("walk", "--params", str(f), "--period", "0.6", "--format", "json").out)
+    c = json.loads(cli("walk", "--params", str(f), "--distance", "100", "--format", "json").out)
+    ta, tb = a[-1]["t_s"], b[-1]["t_s"]
+    assert tb > ta  # the explicit --period 0.6 won over the file's 0.4
+    base = json.loads(cli("walk", "--steps", "3", "--step-length", "25", "--period", "0.4", "--format", "json").out)
+    assert a == base  # the file's values are the flags'
+    assert c[-1]["t_s"] != a[-1]["t_s"]  # --distance set the steps, not the file
+    for bad, what in (('{"period_s": NaN}', "finite"), ('{"nope": 1}', "unknown parameter"), ("[1]", "object")):
+        f.write_text(bad)
+        r = cli("walk", "--params", str(f))
+        assert r.code == 2 and what in r.err and str(f) in r.err and r.out == ""

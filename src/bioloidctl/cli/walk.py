@@ -17,6 +17,7 @@ FORMATS = ("jsonl", "json", "csv", "summary")
 
 @handle_errors
 def walk_command(
+    ctx: typer.Context,
     steps: Optional[int] = typer.Option(None, "--steps", "-n", help="Number of steps (default 8)."),
     distance: Optional[float] = typer.Option(
         None, "--distance", help="Walk this far (mm) in steps of at most --step-length, instead of --steps."
@@ -60,6 +61,11 @@ def walk_command(
     model: Optional[Path] = opt.ModelOpt,
     limits: Optional[Path] = opt.LimitsOpt,
     masses: Optional[Path] = opt.MassesOpt,
+    params_file: Optional[Path] = typer.Option(
+        None,
+        "--params",
+        help='Walk parameters, JSON {"period_s": 0.3, …} (what walk tune writes); a flag given explicitly wins.',
+    ),
 ) -> None:
     """Generate a walk: footsteps → ZMP reference → centre of mass by cart-table preview control
     (Kajita 2003) → cycloid swing feet → leg IK at every sample, checked against the joint
@@ -79,6 +85,30 @@ def walk_command(
     from ..gait import report as rep
     from ..gait import walk as W
     from ..gait.footsteps import steps_for_distance
+
+    if params_file is not None:  # the file's values where no flag was given (a flag wins)
+        knobs = dict(
+            steps=steps, step_length=step_length, lateral=lateral, turn=turn, period=period,
+            double_support=double_support, foot_lift=foot_lift, pelvis_height=pelvis_height,
+            hip_pitch=hip_pitch, torso_roll=torso_roll, ankle_pitch=ankle_pitch, ankle_roll=ankle_roll,
+            arm_swing=arm_swing, zmp_inset=zmp_inset, separation=separation, lead=lead, rate=rate,
+            preview=preview, settle=settle, compliance=compliance,
+        )  # fmt: skip
+        for key, value in W.load_params(params_file).items():
+            name = _FLAG_OF.get(key, key)
+            if name == "steps" and distance is not None:
+                continue  # --distance given: it sets the steps
+            src = ctx.get_parameter_source(name)
+            if src is None or src.name in ("DEFAULT", "DEFAULT_MAP"):
+                knobs[name] = value
+        steps, step_length, lateral, turn, period = (
+            knobs[k] for k in ("steps", "step_length", "lateral", "turn", "period")
+        )
+        double_support, foot_lift, pelvis_height = knobs["double_support"], knobs["foot_lift"], knobs["pelvis_height"]
+        hip_pitch, torso_roll = knobs["hip_pitch"], knobs["torso_roll"]
+        ankle_pitch, ankle_roll, arm_swing = knobs["ankle_pitch"], knobs["ankle_roll"], knobs["arm_swing"]
+        zmp_inset, separation, lead = knobs["zmp_inset"], knobs["separation"], knobs["lead"]
+        rate, preview, settle, compliance = knobs["rate"], knobs["preview"], knobs["settle"], knobs["compliance"]
 
     if fmt is not None and fmt not in FORMATS:
         raise UsageError(f"unknown format {fmt!r}; use {', '.join(FORMATS)}", where="--format")
@@ -143,6 +173,26 @@ def walk_command(
     else:
         header, rows = rep.samples_csv(w)
         emit_csv(header, rows)
+
+
+#: a parameters file's key → the walk command's parameter it sets
+_FLAG_OF = {
+    "step_length_mm": "step_length",
+    "lateral_mm": "lateral",
+    "turn_deg": "turn",
+    "period_s": "period",
+    "foot_lift_mm": "foot_lift",
+    "pelvis_height_mm": "pelvis_height",
+    "hip_pitch_deg": "hip_pitch",
+    "torso_roll_deg": "torso_roll",
+    "ankle_pitch_deg": "ankle_pitch",
+    "ankle_roll_deg": "ankle_roll",
+    "zmp_inset_mm": "zmp_inset",
+    "separation_mm": "separation",
+    "rate_hz": "rate",
+    "preview_s": "preview",
+    "settle_s": "settle",
+}
 
 
 def _play(w, port: str, baud: int, compliance: int, torque_on: bool, tolerance: float) -> None:

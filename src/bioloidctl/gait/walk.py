@@ -21,6 +21,7 @@ fixed-point passes) so that the whole-body CoM of the mass model follows that Co
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from dataclasses import dataclass, field
 from typing import Any
@@ -28,7 +29,7 @@ from typing import Any
 import numpy as np
 
 from ..ax12 import position_from_deg
-from ..errors import BioloidError
+from ..errors import BioloidError, UsageError
 from ..kinematics import mass_of, tree_of
 from ..kinematics.balance import margins_batch, zmp_cart_table
 from ..kinematics.ik import leg_ik
@@ -78,6 +79,52 @@ class WalkParams:
     rate_hz: float = 100.0
     preview_s: float = 1.0
     settle_s: float = 1.0
+
+
+#: a parameters file's keys: every :class:`WalkParams` field, and the legs' compliance level of the
+#: pages written (``walk --compliance``)
+PARAM_KEYS = (*(f.name for f in dataclasses.fields(WalkParams)), "compliance")
+
+
+def load_params(path) -> dict[str, Any]:
+    """A walk parameters file (what ``walk tune`` writes; ``walk --params`` reads): a JSON object of
+    :data:`PARAM_KEYS` (optionally under ``"params"``). Each value is checked for its type here
+    (finite numbers, an integer step count and compliance, ``lead`` r/l/auto) and for its range
+    when the walk is made; an unknown key, a NaN or a string where a number goes is one line
+    naming the file and the key (exit 2)."""
+    import json
+    import math
+    from pathlib import Path
+
+    where = str(path)
+    try:
+        data = json.loads(Path(path).read_text(encoding="utf-8"))
+    except FileNotFoundError:
+        raise UsageError("no such parameters file", where=where) from None
+    except IsADirectoryError:
+        raise UsageError("is a folder, not a parameters file", where=where) from None
+    except (json.JSONDecodeError, UnicodeDecodeError) as exc:
+        raise UsageError(f"not valid JSON: {exc}", where=where) from None
+    if isinstance(data, dict) and isinstance(data.get("params"), dict):
+        data = data["params"]
+    if not isinstance(data, dict):
+        raise UsageError('expected an object {"period_s": 0.3, …}', where=where)
+    out: dict[str, Any] = {}
+    for key, v in data.items():
+        if key not in PARAM_KEYS:
+            raise UsageError(f"unknown parameter {key!r}; known: {', '.join(PARAM_KEYS)}", where=where)
+        if key == "lead":
+            if v not in ("r", "l", "auto"):
+                raise UsageError(f"lead {v!r} must be r, l or auto", where=where)
+        elif key == "separation_mm" and v is None:
+            pass
+        elif key in ("steps", "compliance"):
+            if isinstance(v, bool) or not isinstance(v, int):
+                raise UsageError(f"{key} {v!r} must be an integer", where=where)
+        elif isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
+            raise UsageError(f"{key} {v!r} must be a finite number", where=where)
+        out[key] = v
+    return out
 
 
 @dataclass
