@@ -112,6 +112,7 @@ def _fixtures(d) -> None:
         shutil.copy(ROOT / "examples" / "rbt" / "premium_humanoid_a.rbt", d / name)
     (d / "broken.rbt").write_text(BROKEN_RBT)
     (d / "poses.jsonl").write_text('{"pose": "init"}\n{"angles_deg": {"13": -60}}\n')
+    (d / "params.json").write_text('{"period_s": 0.5, "step_length_mm": 25}\n')
     (d / "parts").mkdir()
     shutil.copy(data_file("cad/AX-12A.stp"), d / "AX-12A.stp")
     (d / "examples").symlink_to(ROOT / "examples")
