@@ -262,10 +262,11 @@ def test_wrong_successes_are_refused_before_work(cli, tmp_path, args, what):
     assert list(tmp_path.iterdir()) == []
 
 
-def test_sim_motion_on_a_dead_scheduler_says_so(cli):
+def test_sim_motion_on_a_dead_scheduler_says_so(cli, monkeypatch):
     """--engine dask with one page ran locally and never tried the scheduler it was given."""
     pytest.importorskip("mujoco")
     pytest.importorskip("distributed")
+    monkeypatch.setenv("BIOLOIDCTL_DASK_CONNECT_S", "1")  # (dask's own connect timeout is 10 s)
     r = cli(
         "sim", "motion", str(data_file(MTN)), "--page", "31", "--engine", "dask", "--scheduler", "tcp://127.0.0.1:1"
     )
@@ -421,3 +422,64 @@ def test_a_long_walk_report_stops_at_once_on_ctrl_c(tmp_path):
         assert stopped < 2.0, (delay, stopped, err)
         assert p.returncode in (130, -2) and "Traceback" not in err, (p.returncode, err)
         assert not out.exists()
+
+
+def test_reading_fixes_of_item_8(cli, tmp_path):
+    """Item 8's smaller readings, each as the issue found it: duplicate animation names, the page
+    count that differed from the viewer's, the walk's "commanded distance", -0 in tables, CSV
+    booleans."""
+    mtn = str(data_file(MTN))
+    r = cli("motion", "export", mtn, "--page", "1,31", "--no-follow", "--per-page", "-o", str(tmp_path / "x.glb"))
+    assert r.code == 0, r.err
+    names = json.loads(r.out)["animations"]
+    assert len(names) == len(set(names)) == 2
+    r = cli("motion", "info", mtn)
+    assert "255 pages (225 with steps or a name)" in r.out
+    w = json.loads(
+        cli("walk", "--distance", "300", "--turn", "5", "--format", "summary", "-o", str(tmp_path / "w.mtn")).out
+    )
+    assert w["distance_mm"] == pytest.approx(300.0) and w["displacement_mm"] == pytest.approx(290.66, abs=0.01)
+    r = cli("com", "--pose", "init", "--format", "csv")
+    assert r.out.splitlines()[1].endswith(",true") and "True" not in r.out
+    pytest.importorskip("mujoco")
+    r = cli("sim", "motion", mtn, "--page", "1", "--page", "31", "--format", "markdown")
+    cells = [c.strip() for line in r.out.splitlines()[2:] for c in line.strip("|").split("|")]
+    assert cells and not any(c in ("-0", "-0.0") or c.startswith(("-0,", "-0 ")) for c in cells), r.out
+
+
+def test_sim_prints_a_table_on_a_terminal(tmp_path):
+    """sim pose printed a 1 KB line of JSON on a terminal: a table there, JSON when piped."""
+    import os
+    import pty
+    import subprocess
+    import sys
+
+    pytest.importorskip("mujoco")
+    primary, secondary = pty.openpty()
+    p = subprocess.run(
+        [sys.executable, "-m", "bioloidctl", "sim", "pose", "--seconds", "0.5"],
+        stdout=secondary,
+        stderr=subprocess.PIPE,
+        timeout=120,
+        env=dict(os.environ, COLUMNS="120"),
+    )
+    os.close(secondary)
+    out = b""
+    while True:
+        try:
+            chunk = os.read(primary, 65536)
+        except OSError:
+            break
+        if not chunk:
+            break
+        out += chunk
+    os.close(primary)
+    text = out.decode("utf-8", errors="replace")
+    assert p.returncode == 0 and "result" in text and "stands" in text and '"fell"' not in text
+    piped = subprocess.run(
+        [sys.executable, "-m", "bioloidctl", "sim", "pose", "--seconds", "0.5"],
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
+    assert json.loads(piped.stdout)["fell"] is False
