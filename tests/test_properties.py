@@ -257,7 +257,7 @@ NUMBER_OPTIONS = [
 ]
 
 
-@settings(max_examples=40)
+@settings(max_examples=24)  # (each a process: ~0.6 s)
 @given(st.sampled_from(NUMBER_OPTIONS), st.data(), odd_numbers)
 def test_number_options(tmp_path_factory, case, data, value):
     """Every numeric option, given an odd number, runs or refuses in one line — never an
