@@ -71,8 +71,7 @@ BAD_LIMITS = ["[NaN, 99]", "[-23, Infinity]", "[-1e9, 99]", "[10, -10]", "[-23, 
 
 @pytest.mark.parametrize(
     ("command", "bad"),
-    [(c, "[NaN, 99]") for c in sorted(LIMITS_ARGS)]
-    + [("servo pose", b) for b in BAD_LIMITS[1:]],
+    [(c, "[NaN, 99]") for c in sorted(LIMITS_ARGS)] + [("servo pose", b) for b in BAD_LIMITS[1:]],
 )
 def test_bad_limits_are_refused_everywhere(cli, tmp_path, command, bad):
     """A NaN limit compares false with everything: taken as given it switched the guard off
