@@ -36,7 +36,7 @@ def test_info_json(cli):
     d = json.loads(r.out)
     assert d["name"] == "Premium Humanoid A-type"
     assert len(d["motors"]) == 18
-    assert d["motors"][14]["min_deg"] == -23 and d["motors"][14]["max_deg"] == 99
+    assert d["motors"][14]["min_deg"] == -27 and d["motors"][14]["max_deg"] == 100  # the mechanism set
     assert "r_foot_p4" in d["frames"] and d["part_count"] == 20
     assert [1, 2] in d["mirror"]
 
@@ -120,13 +120,13 @@ def test_fk_streams_and_stops_at_a_bad_line(cli):
 
 
 def test_fk_limit_warning_and_strict(cli):
-    r = cli("fk", "--angles", "13=20", "--frames", "r_ankle", "--format", "json")
+    r = cli("fk", "--angles", "13=24", "--frames", "r_ankle", "--format", "json")
     assert r.code == 0
     json.loads(r.out)  # stdout stays pure data
     assert "warning" in r.err and "id 13" in r.err and "by 20.000°" in r.err
-    r = cli("fk", "--angles", "13=20", "--frames", "r_ankle", "--format", "json", "--strict")
+    r = cli("fk", "--angles", "13=24", "--frames", "r_ankle", "--format", "json", "--strict")
     assert r.code == 1 and r.out == ""
-    assert r.err.count("\n") == 1 and "id 13 at 20.000°" in r.err
+    assert r.err.count("\n") == 1 and "id 13 at 24.000°" in r.err
     no_traceback(r)
 
 

@@ -8,6 +8,7 @@ import shutil
 import numpy as np
 import pytest
 
+from bioloidctl import model
 from bioloidctl.errors import BioloidError
 from bioloidctl.motion import check as checkmod
 from bioloidctl.motion import mtn, playback, timing
@@ -93,7 +94,7 @@ def test_play_list(tmp_path):
 
 def test_check_official_file(robot):
     m = mtn.read(data_file(OFFICIAL))
-    lim = robot.limits_deg()
+    lim = model.load(None, "report").limits_deg()  # the report's table: ROBOTIS' pages pass it
     lims = {mid: (lim[j, 0], lim[j, 1]) for j, mid in enumerate(robot.motor_ids)}
     found = checkmod.check(m, list(robot.motor_ids), lims)
     jl = [v for v in found if v["kind"] == "joint_limit"]
@@ -163,7 +164,7 @@ def test_cli_info_json(cli):
 
 
 def test_cli_validate(cli, tmp_path):
-    r = cli("motion", "validate", str(data_file(OFFICIAL)), "--format", "json")
+    r = cli("motion", "validate", str(data_file(OFFICIAL)), "--format", "json", "--limits", "report")
     assert r.code == 1
     d = json.loads(r.out)
     v = next(v for v in d["violations"] if v["kind"] == "joint_limit")

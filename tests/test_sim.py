@@ -136,7 +136,7 @@ def test_sim_pose_init_stands_and_ankles_forward_fall(cli):
 def test_sim_refuses_bad_starts(cli):
     r = cli("sim", "pose", "--pose", "init", "--angles", "9=30,10=-30")
     assert r.code == 1 and r.out == ""
-    assert r.err.strip().count("\n") == 0 and "self-collision" in r.err and "knee" in r.err
+    assert r.err.strip().count("\n") == 0 and "self-collision" in r.err and "r_hip_swing_link" in r.err
     r = cli("sim", "pose", "--pose", "init", "--angles", "13=-150")
     assert r.code == 1 and "out of limits" in r.err and "id 13" in r.err
     r = cli("sim", "pose", "--seconds", "nan")
@@ -389,3 +389,69 @@ def test_pseudo_random_control_raises_no_mujoco_warning(robot):
         mujoco.mj_step(m, d)
     assert all(w.number == 0 for w in d.warning), [(i, w.number) for i, w in enumerate(d.warning) if w.number]
     assert np.isfinite(d.qpos).all()
+
+
+def test_mjcf_collides_arms_torso_and_legs_with_each_other(exported, robot):
+    """Shaped self-colliding geometry (#25 item 2): capsules on every link, colliding among
+    themselves; bodies excluded only from their parents and where their shapes overlap at rest."""
+    from bioloidctl.kinematics import collide
+
+    d, _ = exported
+    m = mujoco.MjModel.from_xml_path(str(d / "robot.xml"))
+    body = {m.body(i).name: i for i in range(m.nbody)}
+    caps = [i for i in range(m.ngeom) if m.geom(i).name.endswith(tuple(f"_c{k}" for k in range(1, 9)))]
+    on = {m.body(m.geom_bodyid[g]).name for g in caps}
+    for b in (
+        "torso",
+        "r_shoulder_lateral_link",
+        "r_elbow_link",
+        "l_elbow_link",
+        "r_knee_link",
+        "l_ankle_lateral_link",
+    ):
+        assert b in on, b
+    for g in caps:  # each pair of capsules may touch (contype & conaffinity), the floor too unless a foot's
+        assert m.geom_contype[g] & m.geom_conaffinity[caps[0]]
+    excluded = {
+        tuple(sorted((m.body(m.exclude_signature[k] >> 16).name, m.body(m.exclude_signature[k] & 0xFFFF).name)))
+        for k in range(m.nexclude)
+    }
+    assert len(excluded) == len(collide.shapes(robot).excluded) < 25
+    assert not any("torso" in p and ("elbow" in " ".join(p) or "shoulder_lateral" in " ".join(p)) for p in excluded)
+    assert ("l_elbow_link", "torso") not in excluded and body["torso"] == 1
+
+
+def test_the_arm_in_the_torso_is_a_self_collision(cli):
+    r = cli("sim", "pose", "--pose", "init", "--angles", "3=-112")
+    assert r.code == 1 and r.out == "" and "self-collision" in r.err
+    assert "torso" in r.err and "r_shoulder_lateral_link" in r.err
+
+
+def test_the_official_get_ups_come_up(cli):
+    """F getup and B getup, lying on the front and back in the ready pose, come up (#25)."""
+    r = cli("sim", "motion", str(data_file(OFFICIAL)), "--page", "27", "--page", "28", "--format", "jsonl")
+    assert r.code == 0, r.err
+    reps = [json.loads(x) for x in r.out.splitlines()]
+    assert [(x["page"], x["start"], x["from"]) for x in reps] == [(27, "prone", "page 31"), (28, "supine", "page 31")]
+    assert all(x["upright_at_end"] for x in reps), [(x["page"], x["pelvis_height_mm"]) for x in reps]
+
+
+def test_sim_reports_self_collision_of_a_page(cli, tmp_path, robot):
+    from bioloidctl.motion import mtn
+
+    m = mtn.load(data_file("motions/single-page-bow.mtn"))
+    page = next(p for p in m.pages if p.steps)
+    init = [robot.motor(i).init for i in robot.motor_ids]
+    rows = []
+    for deg in (-76.0, -112.0):  # from the init pose, the right arm swung in through the hip
+        pos = list(page.steps[0].positions)
+        pos[1:19] = init
+        pos[3] = 512 + round(deg / (300 / 1023))
+        rows.append(dataclasses.replace(page.steps[0], positions=tuple(pos), time_s=1.0, pause_s=0.0))
+    f = tmp_path / "into.mtn"
+    mtn.write(dataclasses.replace(m, pages=(dataclasses.replace(page, steps=tuple(rows), next=0, exit=0),)), f)
+    r = cli("sim", "motion", str(f), "--page", str(page.number), "--from", "init", "--format", "json")
+    assert r.code == 0, r.err
+    hits = json.loads(r.out)["self_collisions"]
+    assert hits and any("r_shoulder_lateral_link" in h["links"] or "r_elbow_link" in h["links"] for h in hits), hits
+    assert all(h["max_depth_mm"] > 1 and h["first_s"] > 0 for h in hits)

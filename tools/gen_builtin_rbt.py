@@ -27,26 +27,31 @@ from bioloidctl.model import rbt  # noqa: E402
 from bioloidctl.model.robot import FrameDef, Mirror, Motor, Name, Part, Robot, tuple_of  # noqa: E402
 
 INIT = [205, 818, 251, 772, 512, 512, 358, 666, 512, 512, 475, 549, 437, 587, 549, 475, 512, 512]
-# The report's hand-measured limits (degrees), with id 15's "49" read as 99 (kinematics.md §11).
+# The mechanism's limits (degrees; docs/conventions.md "Joint limits"): the report's hand-measured
+# table (bioloidctl.model.REPORT_LIMITS) widened to every angle ROBOTIS' own type A pages command
+# (the official motion file; the soccer file's knee −147.1°, hip 25.8°, shoulder −104.6° fall
+# inside), mirrored left/right and rounded outwards to whole degrees. tests/test_limits.py
+# re-derives them from the official file and checks them inside what the collision geometry
+# allows (bioloidctl.kinematics.collide.sweep_limits).
 LIMITS = {
     1: (-150, 150),
     2: (-150, 150),
-    3: (-100, 90),
-    4: (-90, 100),
-    5: (-100, 100),
-    6: (-100, 100),
+    3: (-114, 90),
+    4: (-90, 114),
+    5: (-105, 100),
+    6: (-100, 105),
     7: (-95, 10),
     8: (-10, 95),
-    9: (-73, 50),
-    10: (-50, 73),
-    11: (-128, 23),
-    12: (-23, 128),
-    13: (-142, 0),
-    14: (0, 142),
-    15: (-23, 99),
-    16: (-99, 23),
-    17: (-54, 74),
-    18: (-74, 54),
+    9: (-78, 50),
+    10: (-50, 78),
+    11: (-136, 30),
+    12: (-30, 136),
+    13: (-148, 4),
+    14: (-4, 148),
+    15: (-27, 100),
+    16: (-100, 27),
+    17: (-64, 74),
+    18: (-74, 64),
 }
 # Report frame (chain step) → the project's frame name, where the report names one.
 NAMES = {

@@ -62,7 +62,11 @@ _FORMAT_HELP = "Output format (default: table on a terminal, jsonl in a pipe or 
 #: the options shared by commands or read by the fast path: key → declaration
 OPTIONS: dict[str, Opt] = {
     "model": Opt(("--model", "-m"), "Robot .rbt file (default: the built-in Premium type A)."),
-    "limits": Opt(("--limits",), 'Joint-limit overrides, JSON {"15": [-23, 99], …} (degrees).'),
+    "limits": Opt(
+        ("--limits",),
+        "Joint limits: a named set (mechanism, the default; report: the report's table) "
+        'or a JSON file of overrides {"15": [-23, 99], …} (degrees).',
+    ),
     "masses": Opt(
         ("--masses",), 'Link or part masses, JSON {"trunk": 700, "r_foot": 40} (grams; or {"mass_g", "com_mm"}).'
     ),

@@ -131,15 +131,12 @@ def validate_cmd(
 ) -> None:
     """Joint-limit violations (page, step, id, excess°), broken or endless page links, disabled ids
     that move, pages over 7 steps, step times outside 0.072…2.04 s, key frames that are statically
-    unbalanced (kind balance: the CoM outside the support polygon, margin_mm ≤ 0). Exit 1 when
-    anything is found."""
+    unbalanced (kind balance: the CoM outside the support polygon, margin_mm ≤ 0), key frames where
+    two links collide (kind self_collision: which links, how deep, where). Exit 1 when anything is
+    found."""
     robot = opt.load_model(model, limits)
     m = mtn.load(path)
-    lim = robot.limits_deg()
-    found = checkmod.check(
-        m, list(robot.motor_ids), {mid: (lim[j, 0], lim[j, 1]) for j, mid in enumerate(robot.motor_ids)}
-    )
-    found += checkmod.balance_findings(m, robot)
+    found = checkmod.validate(m, robot)
     if page is not None:
         wanted = set(checkmod.page_list(m, page))
         found = [v for v in found if v.get("page") in wanted]

@@ -138,8 +138,9 @@ def motion_cmd(
     from_: str = typer.Option(
         "auto",
         "--from",
-        help="Standing, the pose the robot starts in: auto (the file's ready page — Walk Ready, Ready, Balance — "
-        "else init), a page number (its last key frame), init, zero, or first (the page's own first key frame).",
+        help="The pose the robot starts in, standing or (a get-up) lying: auto (the file's ready page — Walk Ready, "
+        "Ready, Balance — else init), a page number (its last key frame), init, zero, or first (the page's own "
+        "first key frame).",
     ),
     force: bool = typer.Option(
         False,
@@ -218,12 +219,15 @@ def motion_cmd(
             if linked.get(n):  # a page the controller reaches through another's link, not on its own
                 job.label["linked_from"] = linked[n]
             job_list.append(job)
-    if force:
-        for j in job_list:
-            v = posemod.limit_violations(robot, j.target_deg)
-            if v:
-                n = len(v)
-                warn(f"page {j.label['page']}: {n} joint samples pass the limits; the simulated joints stop at them")
+    for j in job_list:
+        n, worst = jobs.interpolation_passes(robot, j)
+        if n and force:
+            warn(f"page {j.label['page']}: {n} joint samples pass the limits; the simulated joints stop at them")
+        elif n:
+            warn(
+                f"page {j.label['page']}: the player's swing between key frames passes the limits on {n} ticks "
+                f"(by up to {worst:.1f}°); the simulated joints stop at them"
+            )
     many = len(job_list) > 1
     fmt = fmt or ("table" if _terminal() else "jsonl" if many else "json")
     if not many and engine == "dask" and out is not None:

@@ -16,6 +16,8 @@ from .robot import BUILTIN_FILE, FrameDef, Mirror, Motor, Name, Part, Robot, lim
 
 __all__ = [
     "BUILTIN_NAME",
+    "LIMIT_SETS",
+    "REPORT_LIMITS",
     "FrameDef",
     "Mirror",
     "Motor",
@@ -27,6 +29,7 @@ __all__ = [
     "load",
     "load_limits",
     "mass",
+    "named_limits",
     "rbt",
 ]
 
@@ -126,9 +129,38 @@ def load(
     return robot
 
 
+#: The report's hand-measured joint-limit table ("as a first approximation"), id 15 read as
+#: −23…99 (the printed 49 is a transcription error, docs/errata.md): ``--limits report``.
+REPORT_LIMITS: dict[int, tuple[float, float]] = {
+    1: (-150.0, 150.0), 2: (-150.0, 150.0), 3: (-100.0, 90.0), 4: (-90.0, 100.0),
+    5: (-100.0, 100.0), 6: (-100.0, 100.0), 7: (-95.0, 10.0), 8: (-10.0, 95.0),
+    9: (-73.0, 50.0), 10: (-50.0, 73.0), 11: (-128.0, 23.0), 12: (-23.0, 128.0),
+    13: (-142.0, 0.0), 14: (0.0, 142.0), 15: (-23.0, 99.0), 16: (-99.0, 23.0),
+    17: (-54.0, 74.0), 18: (-74.0, 54.0),
+}  # fmt: skip
+
+#: named limit sets ``--limits NAME`` takes: ``mechanism`` (the built-in model's own, the
+#: default), ``report`` (:data:`REPORT_LIMITS`); docs/conventions.md says which is which
+LIMIT_SETS = ("mechanism", "report")
+
+
+def named_limits(name: str) -> dict[int, tuple[float, float]]:
+    """The limits of a named set (:data:`LIMIT_SETS`), by motor id, degrees."""
+    if name == "report":
+        return dict(REPORT_LIMITS)
+    if name == "mechanism":
+        b = builtin()
+        return {mid: (float(lo), float(hi)) for mid, (lo, hi) in zip(b.motor_ids, b.limits_deg())}
+    raise LimitsError(f"no limit set named {name!r} (sets: {', '.join(LIMIT_SETS)})", where="--limits")
+
+
 def load_limits(path: str | os.PathLike[str]) -> dict[int, tuple[float, float]]:
-    """Read a limits file: JSON ``{"15": [-23, 99], …}`` (optionally under a ``"limits"`` key;
-    a value may also be ``{"min_deg": …, "max_deg": …}``). Degrees."""
+    """Limits by motor id (degrees) from a named set (``mechanism``, ``report``:
+    :data:`LIMIT_SETS`; write ``./report`` for a file of that name) or a limits file: JSON
+    ``{"15": [-23, 99], …}`` (optionally under a ``"limits"`` key; a value may also be
+    ``{"min_deg": …, "max_deg": …}``)."""
+    if str(path) in LIMIT_SETS:
+        return named_limits(str(path))
     where = str(path)
     try:
         data = json.loads(Path(path).read_text(encoding="utf-8"))

@@ -1,4 +1,5 @@
-"""Check a motion against a model: joint limits, page links, disabled ids that move, timing."""
+"""Check a motion against a model: joint limits, page links, disabled ids that move, timing,
+balance and self-collision of key frames."""
 
 from __future__ import annotations
 
@@ -120,6 +121,38 @@ def balance_findings(m: Motion, robot) -> list[dict[str, Any]]:
                 }
             )
     return out
+
+
+def collision_findings(m: Motion, robot) -> list[dict[str, Any]]:
+    """``self_collision`` findings: every key frame (page, step) where two links of the model
+    collide (:func:`bioloidctl.kinematics.collide.contacts`: ``links``, ``depth_mm``, ``at_mm``
+    in the model's root frame), one record per link pair. A disabled id is taken at its init angle."""
+    from ..kinematics import collide
+
+    keys = [(p, k) for p in m.pages for k in range(len(p.steps))]
+    if not keys:
+        return []
+    from .playback import model_angles
+
+    q = model_angles(robot.motor_ids, np.array([p.steps[k].positions for p, k in keys], dtype=float))
+    from ..model import pose as posemod
+
+    off = [j for j, mid in enumerate(robot.motor_ids) if mid < len(m.enable) and not m.enable[mid]]
+    if off:  # a disabled id is not driven: it is wherever it was, taken as its init angle
+        q[:, off] = posemod.named_pose(robot, "init")[off]
+    out = []
+    for (p, k), rows in zip(keys, collide.contacts(robot, q)):
+        for row in rows:
+            out.append({"kind": "self_collision", "page": p.number, "name": p.name.strip(), "step": k + 1, **row})
+    return out
+
+
+def validate(m: Motion, robot) -> list[dict[str, Any]]:
+    """Everything ``motion validate`` reports: :func:`check` against the model's limits, then
+    :func:`balance_findings` and :func:`collision_findings`."""
+    lim = robot.limits_deg()
+    found = check(m, list(robot.motor_ids), {mid: (lim[j, 0], lim[j, 1]) for j, mid in enumerate(robot.motor_ids)})
+    return found + balance_findings(m, robot) + collision_findings(m, robot)
 
 
 def page_list(m, text: str, where: str = "--page") -> list[int]:

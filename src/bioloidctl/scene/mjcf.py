@@ -10,9 +10,11 @@ proportional position loop: the actuator pushes ``kp · (target − angle)``, sa
 torque, and the joint's damping is the motor's back-EMF, so the torque-speed line runs from the
 stall torque at rest to zero at the no-load speed.
 
-Collision: one box per link (:mod:`.physics`), the feet as boxes of the sole. Links do not collide
-with each other except the two lower legs (shin, ankle, foot) with the other leg's, so legs that
-cross are seen; everything collides with the floor.
+Collision: the capsules of :mod:`bioloidctl.kinematics.collide` (the same shapes ``motion
+validate`` checks), colliding with each other and with the floor; a foot's capsules only with
+other links, its sole box (the floor contact, with four touch pads) only with the floor. Bodies
+are excluded in pairs only where their shapes overlap at the init pose or meet at a joint
+(``<contact><exclude>``), never wholesale.
 """
 
 from __future__ import annotations
@@ -26,6 +28,7 @@ from xml.sax.saxutils import quoteattr
 import numpy as np
 
 from ..fileio import write_many
+from ..kinematics import collide
 from ..kinematics.balance import ground_pose
 from ..kinematics.tree import TreeKinematics
 from ..model import pose as posemod
@@ -74,7 +77,6 @@ TIMESTEP_S = 0.004
 #: sliding, torsional, rolling friction of a plastic sole on a hard floor (assumed); set on the
 #: floor, whose priority makes it the contact's friction
 SOLE_FRICTION = (0.7, 0.005, 0.0001)
-LOWER_LEG_DEPTH = 2  # links above a sole that also collide with the other leg (ankle, shin)
 
 
 def _f(x: float) -> str:
@@ -138,24 +140,6 @@ def qpos_of(robot: Robot, tree: TreeKinematics, links: list[LinkSpec], q_deg: np
     return [*(T[:3, 3] * MM), *quat_wxyz(T[:3, :3])] + [float(ang[ln.motor_id]) for ln in links if ln.joint]
 
 
-def _lower_legs(links: list[LinkSpec], soles: dict[int, object]) -> dict[str, str]:
-    """``{link name: side}`` of the links that collide with the other leg."""
-    by_name = {ln.name: ln for ln in links}
-    out: dict[str, str] = {}
-    for ln in links:
-        ph = soles.get(ln.head)
-        if ph is None or not ph.sole:
-            continue
-        side = (ph.foot or "r")[0]
-        cur: LinkSpec | None = ln
-        for _ in range(LOWER_LEG_DEPTH + 1):
-            if cur is None or cur.parent is None:
-                break
-            out[cur.name] = side
-            cur = by_name.get(cur.parent)
-    return out
-
-
 def _quadrants(center: np.ndarray, size: np.ndarray) -> list[tuple[np.ndarray, np.ndarray]]:
     """The four quadrants of a sole box (mm, its frame) as touch-site boxes ``(centre, half
     size)``: a quarter of the sole each, reaching 2 mm past its edges and 3 mm past both faces,
@@ -186,7 +170,11 @@ def dumps(
 
     links, frames = structure(robot, tree, mesh_for if mesh_dir is not None else None)
     physics = link_physics(robot)
-    lower = _lower_legs(links, physics)
+    shapes = collide.shapes(robot)
+    caps_on: dict[int, list[collide.Capsule]] = {}
+    for c in shapes.capsules:
+        caps_on.setdefault(c.head, []).append(c)
+    body_of = {ln.head: ln.name for ln in links}
     children: dict[str | None, list[LinkSpec]] = {}
     for ln in links:
         children.setdefault(ln.parent, []).append(ln)
@@ -228,18 +216,19 @@ def dumps(
             files[rel] = _stl(merged_visual(ln))
             assets.append(f"    <mesh name={quoteattr(ln.name)} file={quoteattr(rel)}/>")
             lines.append(f'{ind}  <geom class="visual" mesh={quoteattr(ln.name)}/>')
-        if ph is not None:
+        for k, c in enumerate(caps_on.get(ln.head, []), 1):
+            cls = "foot" if ph is not None and ph.sole else "collision"
+            ends = f'fromto="{_vec(c.p0 * MM)} {_vec(c.p1 * MM)}"'
+            if np.allclose(c.p0, c.p1):
+                ends = f'type="sphere" pos="{_vec(c.p0 * MM)}"'
+            lines.append(
+                f'{ind}  <geom class="{cls}" name={quoteattr(f"{ln.name}_c{k}")} {ends} size="{_f(c.radius_mm * MM)}"/>'
+            )
+        if ph is not None and ph.sole:
             half = ph.box_size_mm * MM / 2
             pos = ph.box_center_mm * MM
-            if ph.sole:
-                cls, name = "sole", f"{ph.foot}_sole"
-            elif ln.name in lower:
-                cls, name = f"{lower[ln.name]}_leg", f"{ln.name}_box"
-            else:
-                cls, name = "collision", f"{ln.name}_box"
-            if ph.sole and lower.get(ln.name) == "l":
-                cls = "l_sole"
-            lines.append(f'{ind}  <geom class="{cls}" name={quoteattr(name)} pos="{_vec(pos)}" size="{_vec(half)}"/>')
+            name = f"{ph.foot}_sole"
+            lines.append(f'{ind}  <geom class="sole" name={quoteattr(name)} pos="{_vec(pos)}" size="{_vec(half)}"/>')
             if ph.sole:  # four touch pads, a quadrant of the sole each (as a foot's FSRs)
                 soles.append(ph.foot)
                 for k, (tp, th) in enumerate(_quadrants(ph.box_center_mm, ph.box_size_mm), 1):
@@ -265,6 +254,12 @@ def dumps(
             f'    <position class="ax12" name={quoteattr(ln.joint)} joint={quoteattr(ln.joint)} '
             f'ctrlrange="{_f(lo)} {_f(hi)}"/>'
         )
+    head_of = {c.link: c.head for c in shapes.capsules}
+    excludes = [
+        f"    <exclude body1={quoteattr(body_of[head_of[a]])} body2={quoteattr(body_of[head_of[b]])}/>"
+        for a, b in shapes.excluded
+        if a in head_of and b in head_of and head_of[a] in body_of and head_of[b] in body_of
+    ]
     keys = []
     for pname in ("init",):  # the zero pose puts the feet into each other (hips 45° apart)
         q = posemod.named_pose(robot, pname)
@@ -293,18 +288,12 @@ def dumps(
         <geom type="mesh" contype="0" conaffinity="0" group="2" density="0" material="plastic"/>
       </default>
       <default class="collision">
-        <geom type="box" group="3" contype="2" conaffinity="1" density="0" rgba="0.5 0.6 0.7 0.5"/>
-        <default class="r_leg">
-          <geom contype="6"/>
-        </default>
-        <default class="l_leg">
-          <geom conaffinity="5"/>
+        <geom type="capsule" group="3" contype="2" conaffinity="3" density="0" rgba="0.5 0.6 0.7 0.5"/>
+        <default class="foot">
+          <geom conaffinity="2"/>
         </default>
         <default class="sole">
-          <geom contype="6" rgba="0.2 0.2 0.2 0.8"/>
-        </default>
-        <default class="l_sole">
-          <geom conaffinity="5" rgba="0.2 0.2 0.2 0.8"/>
+          <geom type="box" contype="4" conaffinity="0" rgba="0.2 0.2 0.2 0.8"/>
         </default>
       </default>
     </default>
@@ -317,7 +306,7 @@ def dumps(
   </asset>
 
   <worldbody>
-    <geom name="floor" type="plane" size="0 0 0.05" material="floor" contype="1" conaffinity="1" priority="1"
+    <geom name="floor" type="plane" size="0 0 0.05" material="floor" contype="1" conaffinity="5" priority="1"
       friction="{_vec(fr)}"/>
 {chr(10).join(lines)}
   </worldbody>
@@ -325,6 +314,10 @@ def dumps(
   <actuator>
 {chr(10).join(acts)}
   </actuator>
+
+  <contact>
+{chr(10).join(excludes)}
+  </contact>
 
   <sensor>
 {chr(10).join(sensors)}

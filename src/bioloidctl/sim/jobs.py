@@ -32,6 +32,10 @@ class Job:
     slope: np.ndarray
     start: str
     label: dict[str, Any]
+    #: a motion's key frames ``(S, n)`` (degrees; ids the file does not enable at their start
+    #: value): what the page commands, checked against the limits instead of every tick, since
+    #: ROBOTIS' player may swing a joint past a key frame between two of them
+    keys_deg: np.ndarray | None = None
 
 
 def start_for(name: str) -> str:
@@ -110,18 +114,18 @@ def motion_job(
     from_: str = "auto",
 ) -> Job:
     """Play ``page`` of ``m`` and its linked pages (a loop ``loops`` times, then the exit page)
-    with the controller's step interpolation, then hold the last pose ``hold_s``. Standing, the
-    robot starts in the pose ``from_`` names (:func:`start_row`: by default the file's ready
-    pose) and the first step moves from there in its own time, as the firmware moves from the
-    present pose; lying (a get-up), it starts in the page's first key frame. Ids the file does
-    not enable are never driven: they hold the start pose."""
+    with the controller's step interpolation, then hold the last pose ``hold_s``. The robot
+    starts in the pose ``from_`` names (:func:`start_row`: by default the file's ready pose),
+    standing, or lying for a get-up (as it lies after a fall from that pose), and the first step
+    moves from there in its own time, as the firmware moves from the present pose. Ids the file
+    does not enable are never driven: they hold the start pose."""
     m.page(page)  # "no page N" before anything else
     pages = playback.sequence_loops(m, page, loops, take_exit)
     if not any(p.steps for p in pages):
         raise SimulationError(f"page {page} has no steps", where=source)
     name = m.page(page).name
     placement = start_for(name) if start == "auto" else start
-    begin, began = start_row(robot, m, from_, source) if placement == "stand" else (None, "first")
+    begin, began = start_row(robot, m, from_, source)
     segs = playback.schedule(pages, start=begin, enable=m.enable)
     _, pos, pg, _ = playback.sample(segs, 1.0 / CONTROL_DT_S)
     q = playback.model_angles(robot.motor_ids, pos)
@@ -131,13 +135,38 @@ def motion_job(
         q = np.vstack([q, np.tile(q[-1], (extra, 1))])
         slope = np.vstack([slope, np.tile(slope[-1], (extra, 1))])
     label = {"file": source, "page": page, "name": name, "pages": [p.number for p in pages], "from": began}
-    return Job(q, slope, placement, label)
+    keys = playback.model_angles(
+        robot.motor_ids, np.array([st.positions for p in pages for st in p.steps], dtype=float)
+    )
+    off = [j for j, mid in enumerate(robot.motor_ids) if mid < len(m.enable) and not m.enable[mid]]
+    keys[:, off] = q[0, off]
+    return Job(q, slope, placement, label, keys)
+
+
+def interpolation_passes(robot: Robot, job: Job) -> tuple[int, float]:
+    """``(ticks, largest excess °)`` where the played targets pass the limits though the job's
+    key frames do not (the player's swing between key frames); ``(0, 0.0)`` when none do."""
+    v = posemod.limit_violations(robot, job.target_deg)
+    return len(v), max((x.excess_deg for x in v), default=0.0)
 
 
 def check_limits(robot: Robot, job: Job) -> None:
     """Refuse a job whose poses pass the joint limits (one line naming the first, before
-    simulating): the simulated joints would stop at them, which is not what the page says."""
-    v = posemod.limit_violations(robot, job.target_deg)
+    simulating): the simulated joints would stop at them, which is not what the page says. A
+    motion is judged by its start pose and key frames (what the file commands)."""
+    if job.keys_deg is not None:
+        v = posemod.limit_violations(robot, job.target_deg[:1])
+        if not v:
+            v = posemod.limit_violations(robot, job.keys_deg)
+            if v:
+                k = v[0]
+                raise SimulationError(
+                    f"key frame {k.index + 1} of the pages played is out of limits: {k.message()}; "
+                    "--force simulates it anyway"
+                )
+            return
+    else:
+        v = posemod.limit_violations(robot, job.target_deg)
     if v:
         t = v[0].index * CONTROL_DT_S
         when = "the start pose" if v[0].index == 0 else f"the pose at t = {t:.3f} s"

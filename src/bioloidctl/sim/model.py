@@ -62,7 +62,12 @@ class SimModel:
         d.qpos[:] = self.qpos(posemod.named_pose(robot, "init"))
         mj.mj_kinematics(m, d)
         self.stand_height_mm = float(d.site_xpos[self.pelvis_site][2] * 1e3)  # the init pose's
-        self.body_geoms = [i for i in range(m.ngeom) if i != self.floor]
+        fl = self.floor  # the robot's geoms that can touch the floor
+        self.body_geoms = [
+            i
+            for i in range(m.ngeom)
+            if i != fl and (m.geom_contype[i] & m.geom_conaffinity[fl] or m.geom_conaffinity[i] & m.geom_contype[fl])
+        ]
         # the sensors (scene/mjcf.py): the torso's IMU and four touch pads a sole
         self.sensor = {
             m.sensor(i).name: slice(m.sensor_adr[i], m.sensor_adr[i] + m.sensor_dim[i]) for i in range(m.nsensor)
@@ -98,14 +103,23 @@ class SimModel:
         return qpos
 
     def lowest_point(self, d) -> float:
-        """The lowest z (m) of every robot box's corners at ``d``'s kinematics."""
-        m = self.model
+        """The lowest z (m) of every robot geom (boxes by their corners, capsules and spheres by
+        their ends less the radius) at ``d``'s kinematics."""
+        mj, m = self.mj, self.model
         signs = np.array([[sx, sy, sz] for sx in (-1, 1) for sy in (-1, 1) for sz in (-1, 1)], dtype=float)
         low = math.inf
         for g in self.body_geoms:
             R = d.geom_xmat[g].reshape(3, 3)
-            corners = d.geom_xpos[g] + (signs * m.geom_size[g]) @ R.T
-            low = min(low, float(corners[:, 2].min()))
+            size, kind = m.geom_size[g], m.geom_type[g]
+            if kind == mj.mjtGeom.mjGEOM_BOX:
+                z = float((d.geom_xpos[g] + (signs * size) @ R.T)[:, 2].min())
+            elif kind == mj.mjtGeom.mjGEOM_CAPSULE:
+                z = float(d.geom_xpos[g][2] - abs(R[2, 2]) * size[1] - size[0])
+            elif kind == mj.mjtGeom.mjGEOM_SPHERE:
+                z = float(d.geom_xpos[g][2] - size[0])
+            else:
+                continue
+            low = min(low, z)
         return low
 
     def check_start(self, d) -> None:
@@ -123,7 +137,8 @@ class SimModel:
                 if other.endswith("_sole"):
                     continue
                 raise SimulationError(f"the start pose puts {other} {pen:.0f} mm into the floor")
-            raise SimulationError(f"the start pose is in self-collision: {a} and {b} overlap by {pen:.0f} mm")
+            ba, bb = (m.body(m.geom_bodyid[g]).name for g in (c.geom1, c.geom2))
+            raise SimulationError(f"the start pose is in self-collision: {ba} and {bb} overlap by {pen:.0f} mm")
 
 
 __all__ = ["STARTS", "SimModel"]

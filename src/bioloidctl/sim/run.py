@@ -37,6 +37,9 @@ TORQUE_WINDOW_S = 0.05
 LIFT_S = 0.024
 #: contact forces below this do not count as support (N)
 MIN_FORCE_N = 0.05
+#: two links overlapping deeper than this (m) collide (a touch of the plastic shells does not):
+#: the report's ``self_collisions``, as ``kinematics.collide.TOUCH_MM`` for key frames
+SELF_TOUCH_M = 0.001
 
 
 @dataclass
@@ -163,6 +166,8 @@ def _simulate(sm, target_deg, start, settle_s, start_deg, slope, perturb) -> Sim
     sole_index = np.full(m.ngeom, -1)
     sole_index[sm.sole_geoms] = np.arange(F)
     others: dict[int, np.ndarray] = {}  # ticks with non-sole floor contacts: their points
+    body_of = m.geom_bodyid
+    touching: dict[tuple[int, int], list] = {}  # (body, body): [first tick, deepest mm, contacts]
     floor = sm.floor
     pyramid = m.opt.cone == mj.mjtCone.mjCONE_PYRAMIDAL
     edges = np.arange(4)
@@ -199,6 +204,12 @@ def _simulate(sm, target_deg, start, settle_s, start_deg, slope, perturb) -> Sim
         con = d.contact
         g = con.geom
         on = (g[:, 0] == floor) | (g[:, 1] == floor)
+        if not on.all():  # links against links: deeper than a touch of the shells, by body pair
+            for i in np.nonzero(~on & (con.dist < -SELF_TOUCH_M))[0]:
+                pair = (int(body_of[g[i, 0]]), int(body_of[g[i, 1]]))
+                rec = touching.setdefault(pair, [k, 0.0, 0])
+                rec[1] = max(rec[1], -float(con.dist[i]) * 1e3)
+                rec[2] += 1
         if not on.any():
             continue
         idx = np.nonzero(on)[0]
@@ -275,6 +286,14 @@ def _simulate(sm, target_deg, start, settle_s, start_deg, slope, perturb) -> Sim
         zmp_pads_mm=zmp_pads,
     )
     res.report = summarise(res, start, wall, sm.stand_height_mm, sm.front_local)
+    res.report["self_collisions"] = [
+        {
+            "links": sorted((m.body(a).name, m.body(b).name)),
+            "first_s": round(float(res.t_s[k]), 3),
+            "max_depth_mm": round(depth, 1),
+        }
+        for (a, b), (k, depth, _n) in sorted(touching.items(), key=lambda kv: kv[1][0])
+    ]
     return res
 
 
