@@ -61,9 +61,9 @@ def test_the_simulation_table_is_what_sim_finds():
     table = sim_table()
     m = mtn.load(f)
     assert sorted(table) == [p.number for p in m.pages if p.steps and p.name.strip()]
-    sample = [1, 27, 31, 32, 44, 56, 19]
+    sample = [1, 27, 28, 31, 32, 44, 56, 19]
     args = [a for p in sample for a in ("--page", str(p))]
-    r = run("sim", "motion", str(f), *args, "--loops", "3", "--force", "--format", "jsonl")
+    r = run("sim", "motion", str(f), *args, "--loops", "3", "--format", "jsonl")
     assert r.code == 0, r.err
     for rep in map(json.loads, r.out.splitlines()):
         row = table[rep["page"]]
@@ -71,6 +71,12 @@ def test_the_simulation_table_is_what_sim_finds():
         assert row[3].startswith("fell") == rep["fell"], (row, rep["fell"])
         tx, ty = (float(v) for v in row[5].split(","))
         assert abs(tx - rep["travel_mm"][0]) < 25 and abs(ty - rep["travel_mm"][1]) < 25, (row, rep["travel_mm"])
+    # the "stood (randomised)" column: the same seed, the same draws
+    r = run("sim", "motion", str(f), "--page", "28", "--page", "19", "--loops", "3", "--randomize", "8", "--seed", "0")
+    assert r.code == 0, r.err
+    for rep in map(json.loads, r.out.splitlines()):
+        rz = rep["randomized"]
+        assert table[rep["page"]][10] == f"{round(rz['stood_fraction'] * rz['runs'])}/{rz['runs']}", rep["page"]
 
 
 # -- README.md and docs/commands.md: every example, in order, in a scratch folder ----------------
