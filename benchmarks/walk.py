@@ -9,7 +9,14 @@ T = 0.6 s, 20 % double support: the largest distance between the cart-table ZMP 
 whole-body CoM and the reference; target ≤ 10 mm), ``zmp_model_max_error_mm`` (the preview
 model's own ZMP), ``spectral_radius``, ``mtn_s`` (the walk as RoboPlus pages) and
 ``mtn_max_error_deg`` (their replay against the trajectory). No peer: nothing else generates
-walks for this robot.
+walks for this robot. The ZMP keys are the reference walk's (T = 0.6 s, 20 % double support,
+30 mm steps: the defaults before the tuned ones); ``tuned_zmp_max_error_mm`` is the built-in one's.
+
+In simulation (the sim extra, and the official motion file in ``../shared/data``), measured in
+the same run: ``tuned_speed_mm_s`` (the built-in default walk, 20 steps, as ``walk tune``
+measures a candidate: travel over the pages' time), ``tuned_stood_fraction`` (its nominal run and
+10 randomised ones), ``page32_speed_mm_s`` (ROBOTIS' forward walk, page 32, 10 loops, measured
+the same way) and ``speed_ratio_vs_page32`` (issue #26's target: ≥ 1.5).
 """
 
 from __future__ import annotations
@@ -47,10 +54,14 @@ def main() -> None:
         t = time.perf_counter()
         w20 = generate(robot, p20)
         times.append(time.perf_counter() - t)
-    w = generate(robot, WalkParams())
+    ref = dict(step_length_mm=30.0, period_s=0.6, double_support=0.2, foot_lift_mm=20.0, pelvis_height_mm=190.0)
+    ref |= dict(hip_pitch_deg=0.0, ankle_pitch_deg=0.0, arm_swing=0.0, zmp_inset_mm=10.0)
+    w = generate(robot, WalkParams(**ref))
+    tuned = generate(robot, WalkParams(steps=20))
     t = time.perf_counter()
     _, info = report.pages_of(w)
     mtn_s = time.perf_counter() - t
+    sim = _in_simulation(robot)
     print(
         json.dumps(
             {
@@ -63,7 +74,13 @@ def main() -> None:
                 "spectral_radius": w.summary["spectral_radius"],
                 "mtn_s": mtn_s,
                 "mtn_max_error_deg": info["max_error_deg"],
-                "targets": {"walk_generate_s": "<= 0.1", "zmp_max_error_mm": "<= 10"},
+                "tuned_zmp_max_error_mm": tuned.summary["zmp_max_error_mm"],
+                **sim,
+                "targets": {
+                    "walk_generate_s": "<= 0.1",
+                    "zmp_max_error_mm": "<= 10",
+                    "speed_ratio_vs_page32": ">= 1.5",
+                },
                 "python": platform.python_version(),
                 "machine": platform.machine(),
                 "cpu": cpu_model(),
@@ -71,6 +88,38 @@ def main() -> None:
             indent=1,
         )
     )
+
+
+def _in_simulation(robot) -> dict:
+    """The tuned default walk against ROBOTIS' page 32 in the same simulator (empty without the
+    sim extra or the official file)."""
+    official = ROOT.parent / "shared" / "data" / "motions" / "bio_prm_humanoidtypea_en.mtn"
+    try:
+        import mujoco  # noqa: F401
+    except ImportError:
+        return {"sim": "skipped: the sim extra (mujoco) is not installed"}
+    if not official.exists():
+        return {"sim": f"skipped: no {official}"}
+    from bioloidctl.engines import LocalSession
+    from bioloidctl.gait import tune
+    from bioloidctl.motion import mtn
+
+    page = tune.page_speed(robot, mtn.load(official))
+    p = WalkParams()
+    values = {f: getattr(p, f) for f in ("step_length_mm", "period_s", "double_support", "foot_lift_mm")}
+    values |= {f: getattr(p, f) for f in ("pelvis_height_mm", "hip_pitch_deg", "zmp_inset_mm", "arm_swing")}
+    values |= {"ankle_pitch_deg": p.ankle_pitch_deg, "compliance": report.LEG_COMPLIANCE}
+    t = time.perf_counter()
+    with LocalSession() as s:
+        rec = tune.evaluate(robot, values, "forward", steps=20, randomize=10, seed=100, mapper=s.mapper)
+    return {
+        "tuned_speed_mm_s": rec["speed_mm_s"],
+        "tuned_stood_fraction": rec["stood_fraction"],
+        "tuned_reach": rec["reach"],
+        "page32_speed_mm_s": page["speed_mm_s"],
+        "speed_ratio_vs_page32": round(rec["speed_mm_s"] / page["speed_mm_s"], 3),
+        "sim_eval_s": round(time.perf_counter() - t, 2),
+    }
 
 
 if __name__ == "__main__":

@@ -113,6 +113,7 @@ def test_nothing_below_the_cli_imports_it():
         ("mujoco", "bioloidctl.sim"),
         ("viser", "bioloidctl.view"),
         ("typer", "bioloidctl.cli"),
+        ("optuna", "bioloidctl.gait.tune"),
     ],
 )
 def test_each_heavy_library_has_one_home(library, home):
@@ -185,7 +186,7 @@ ALLOWED = {
     "motion": BASE | {"model", "kinematics", "servo"},
     "servo": BASE,
     "engines": BASE,
-    "gait": BASE | {"model", "kinematics", "motion", "scene", "records"},
+    "gait": BASE | {"model", "kinematics", "motion", "scene", "records", "sim"},
     "controller": BASE | {"motion", "servo"},
     "sim": BASE | {"model", "kinematics", "motion", "scene"},
     "view": BASE | {"model", "kinematics", "motion", "scene", "servo"},

@@ -25,7 +25,8 @@ def examples(doc: str) -> list[str]:
 
 @pytest.mark.parametrize("doc", RUN_ALL)
 def test_the_examples_of_the_docs_run(doc):
-    """Every example runs from the repository root and exits 0 with something on stdout."""
+    """Every example runs from the repository root and exits 0 with something on stdout (or the
+    code its ``# exit N`` comment says)."""
     data_file("motions/bio_prm_humanoidtypea_en.mtn")
     exs = examples(doc)
     assert len(exs) >= 5, doc
@@ -40,7 +41,8 @@ def test_the_examples_of_the_docs_run(doc):
             timeout=300,
             env=dict(os.environ, COLUMNS="200"),
         )
-        assert proc.returncode == 0, (ex, proc.stderr)
+        m = re.search(r"#\s*exit (\d+)", ex)
+        assert proc.returncode == (int(m.group(1)) if m else 0), (ex, proc.stderr)
         assert proc.stdout.strip(), ex
 
 

@@ -132,6 +132,7 @@ HEAVY = {
     "cascadio": ["convert", "{cad}", "-o", "{tmp}/x.glb", "--no-cache"],
     "viser": ["view", "--seconds", "1", "--http-port", "0"],
     "matplotlib": ["walk", "--steps", "2", "-o", "{tmp}/walk"],
+    "optuna": ["walk", "tune", "--trials", "1", "-o", "{tmp}/params.json"],
 }
 
 

@@ -27,7 +27,29 @@ CONTRACT = {
 
 @pytest.fixture(scope="module")
 def default_walk(robot):
-    return generate(robot, WalkParams())
+    """The reference walk the preview-control targets were set for (T = 0.6 s, 20 % double
+    support, 30 mm steps: the defaults before the tuned ones)."""
+    return generate(robot, WalkParams(**REF))
+
+
+#: the reference walk's knobs, and the same as flags (the built-in defaults are a tuning run's now)
+REF = dict(
+    step_length_mm=30.0, period_s=0.6, double_support=0.2, foot_lift_mm=20.0, pelvis_height_mm=190.0,
+    hip_pitch_deg=0.0, ankle_pitch_deg=0.0, arm_swing=0.0, zmp_inset_mm=10.0,
+)  # fmt: skip
+REF_FLAGS = [
+    "--period", "0.6", "--double-support", "0.2", "--foot-lift", "20", "--pelvis-height", "190",
+    "--hip-pitch", "0", "--ankle-pitch", "0", "--arm-swing", "0", "--zmp-inset", "10", "--compliance", "3",
+]  # fmt: skip
+
+
+def test_the_tuned_default_walk_is_checked_and_keeps_the_zmp_in(robot):
+    """The built-in defaults (gait.walk.TUNED_BY's best): every check holds, the ZMP stays inside
+    the feet; the cart-table ZMP error is larger than the reference walk's at this pace."""
+    w = generate(robot, WalkParams(steps=20))
+    s = w.summary
+    assert s["speed_mm_s"] > 100 and s["max_joint_speed_deg_s"] <= MAX_SPEED_DEG_S
+    assert (w.margin_mm > 0).all() and 8.0 < s["zmp_max_error_mm"] <= 25.0  # docs/walk.md: 20.7 mm
 
 
 def _square_zmp(T=0.6, ds=0.2, n=12, dt=0.01, half=38.5, step=30.0):
@@ -93,7 +115,7 @@ def test_default_walk_meets_the_issue(default_walk):
 
 
 def test_jsonl_stance_foot_planted_and_contract(cli):
-    r = cli("walk", "--steps", "8", "--step-length", "30")
+    r = cli("walk", "--steps", "8", "--step-length", "30", *REF_FLAGS)
     assert r.code == 0, r.err
     recs = [json.loads(x) for x in r.out.splitlines()]
     assert CONTRACT <= recs[0].keys()
@@ -121,7 +143,7 @@ def test_jsonl_stance_foot_planted_and_contract(cli):
 
 def test_walk_mtn_validates_and_replays(cli, tmp_path, robot):
     out = tmp_path / "walk.mtn"
-    r = cli("walk", "--steps", "8", "--step-length", "30", "-o", str(out))
+    r = cli("walk", "--steps", "8", "--step-length", "30", *REF_FLAGS, "-o", str(out))
     assert r.code == 0, r.err
     s = json.loads(r.out)
     assert s["files"] == [str(out)] and s["mtn"]["max_error_deg"] < 2.0
@@ -185,7 +207,20 @@ def test_walk_pipes_into_fk_and_com(cli):
 
 def test_report_folder_and_glb(cli, tmp_path):
     d = tmp_path / "report"
-    r = cli("walk", "--steps", "4", "--turn", "5", "-o", str(d), "-o", str(tmp_path / "w.glb"))
+    r = cli(
+        "walk",
+        "--steps",
+        "4",
+        "--turn",
+        "5",
+        "--step-length",
+        "30",
+        *REF_FLAGS,
+        "-o",
+        str(d),
+        "-o",
+        str(tmp_path / "w.glb"),
+    )
     assert r.code == 0, r.err
     names = {p.rsplit("/", 1)[1] for p in json.loads(r.out)["files"]}
     want = {"report.json", "report.md", "zmp.png", "timeline.png", "walk.jsonl", "walk.mtn", "walk.glb", "w.glb"}
@@ -228,7 +263,7 @@ def test_walk_plays_on_the_simulated_bus(robot):
     assert len(sent) == sum(len(p.steps) for p in pages)
     last = pages[-1].steps[-1].positions
     assert {i: bus.read(i, "goal_position") for i in ids} == {i: last[i] for i in ids}
-    assert bus.read(13, "cw_compliance_slope") == 8 and bus.read(1, "cw_compliance_slope") == 32
+    assert bus.read(13, "cw_compliance_slope") == 2**report.LEG_COMPLIANCE and bus.read(1, "cw_compliance_slope") == 32
     speeds = playback.speeds_for(segs[0], ids)
     assert max(speeds.values()) < 1023  # never at full speed
 

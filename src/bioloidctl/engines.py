@@ -121,13 +121,71 @@ def dask_mapper(scheduler: str | None, workers: int = 2):
 
     def mapper(fn: Callable[[int, int], dict[str, Any]], plan: list[tuple[int, int]]) -> Iterator[dict[str, Any]]:
         try:
-            futures = client.map(lambda ab: fn(*ab), plan, pure=False)
-            for fut in futures:
-                yield fut.result()
-                fut.release()
+            yield from _on(client, fn, plan)
         finally:
-            client.close()
-            if cluster is not None:
-                cluster.close()
+            close()
 
+    def close() -> None:
+        client.close()
+        if cluster is not None:
+            cluster.close()
+
+    mapper.close = close  # type: ignore[attr-defined]
+    mapper.client = client  # type: ignore[attr-defined]
     return mapper
+
+
+def _on(client, fn, plan):
+    futures = client.map(lambda ab: fn(*ab), plan, pure=False)
+    for fut in futures:
+        yield fut.result()
+        fut.release()
+
+
+class LocalSession:
+    """:func:`local_mapper` as a session (``map``, ``width``: every CPU, ``close``), so a search
+    runs its batches the same way on either engine."""
+
+    def __init__(self, workers: int | None = None) -> None:
+        import os
+
+        self.width = workers if workers is not None else (os.cpu_count() or 1)
+        self.mapper = local_mapper(self.width)  # the plain mapper, for an API that takes one
+
+    def map(self, fn, plan) -> list[dict[str, Any]]:
+        return list(self.mapper(fn, plan))
+
+    def close(self) -> None:
+        pass
+
+    def __enter__(self) -> LocalSession:
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()
+
+
+class DaskSession:
+    """A Dask client kept open for many maps (a search's batches): ``session.map(fn, plan)``
+    → results in plan order; ``close()`` (or ``with``) ends it. ``width``: the cluster's worker
+    threads at the start (how many items a batch should hold)."""
+
+    def __init__(self, scheduler: str | None, workers: int = 2) -> None:
+        self._one = dask_mapper(scheduler, workers)
+        self.client = self._one.client
+        try:
+            self.width = max(1, sum(self.client.nthreads().values()))
+        except Exception:  # a scheduler that does not say: one item at a time
+            self.width = 1
+
+    def map(self, fn, plan) -> list[dict[str, Any]]:
+        return list(_on(self.client, fn, plan))
+
+    def close(self) -> None:
+        self._one.close()
+
+    def __enter__(self) -> DaskSession:
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()

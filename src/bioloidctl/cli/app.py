@@ -37,7 +37,7 @@ _SOURCES: dict[str, tuple[str, str, bool]] = {
     "com": ("com", "com_command", False),
     "convert": ("convert", "convert_command", False),
     "workspace": ("workspace", "workspace_command", False),
-    "walk": ("walk", "walk_command", False),
+    "walk": ("walk", "walk_app", True),
     "view": ("view", "view_command", False),
     "servo": ("servo", "servo_app", True),
     "controller": ("controller", "controller_app", True),

@@ -9,10 +9,20 @@ from typing import Optional
 import typer
 
 from ..errors import UsageError
+from ..gait.report import LEG_COMPLIANCE as _LEG
+from ..gait.walk import WalkParams
 from . import options as opt
-from .common import emit_csv, emit_json, emit_jsonl, err_console, handle_errors, open_servo_bus
+from .appkit import App
+from .common import emit_csv, emit_json, emit_jsonl, err_console, handle_errors, open_servo_bus, progress_bar
 
 FORMATS = ("jsonl", "json", "csv", "summary")
+_D = WalkParams()  # the defaults: one source, the tuned ones (gait.walk.TUNED_BY)
+
+walk_app = App(  # its help: walk_command's docstring
+    no_args_is_help=False,
+    invoke_without_command=True,
+    context_settings={"help_option_names": ["-h", "--help"]},
+)
 
 
 @handle_errors
@@ -22,20 +32,32 @@ def walk_command(
     distance: Optional[float] = typer.Option(
         None, "--distance", help="Walk this far (mm) in steps of at most --step-length, instead of --steps."
     ),
-    step_length: float = typer.Option(30.0, "--step-length", help="Forward step (mm; < 0 walks backward)."),
+    step_length: float = typer.Option(
+        _D.step_length_mm, "--step-length", help="Forward step (mm; < 0 walks backward)."
+    ),
     lateral: float = typer.Option(0.0, "--lateral", help="Sideways step (mm, + = left)."),
     turn: float = typer.Option(0.0, "--turn", help="Turn per step (degrees, + = left)."),
-    period: float = typer.Option(0.6, "--period", help="Time of one step (s)."),
-    double_support: float = typer.Option(0.2, "--double-support", help="Share of the period on both feet."),
-    foot_lift: float = typer.Option(20.0, "--foot-lift", help="Swing foot height (mm)."),
-    pelvis_height: float = typer.Option(190.0, "--pelvis-height", help="Pelvis frame over the ground (mm)."),
-    hip_pitch: float = typer.Option(0.0, "--hip-pitch", help="Torso lean forward at the hips (degrees)."),
+    period: float = typer.Option(_D.period_s, "--period", help="Time of one step (s)."),
+    double_support: float = typer.Option(
+        _D.double_support, "--double-support", help="Share of the period on both feet."
+    ),
+    foot_lift: float = typer.Option(_D.foot_lift_mm, "--foot-lift", help="Swing foot height (mm)."),
+    pelvis_height: float = typer.Option(
+        _D.pelvis_height_mm, "--pelvis-height", help="Pelvis frame over the ground (mm)."
+    ),
+    hip_pitch: float = typer.Option(_D.hip_pitch_deg, "--hip-pitch", help="Torso lean forward at the hips (degrees)."),
     torso_roll: float = typer.Option(0.0, "--torso-roll", help="Torso roll trim (degrees, + = right side down)."),
-    ankle_pitch: float = typer.Option(0.0, "--ankle-pitch", help="Ankle pitch trim (degrees on id 15, mirrored)."),
+    ankle_pitch: float = typer.Option(
+        _D.ankle_pitch_deg, "--ankle-pitch", help="Ankle pitch trim (degrees on id 15, mirrored)."
+    ),
     ankle_roll: float = typer.Option(0.0, "--ankle-roll", help="Ankle roll trim (degrees on id 17, mirrored)."),
-    arm_swing: float = typer.Option(0.0, "--arm-swing", help="Arms swing with the other leg's hip pitch × this."),
+    arm_swing: float = typer.Option(
+        _D.arm_swing, "--arm-swing", help="Arms swing with the other leg's hip pitch × this."
+    ),
     zmp_inset: float = typer.Option(
-        10.0, "--zmp-inset", help="ZMP reference this far inside each stance foot's centre, toward the middle (mm)."
+        _D.zmp_inset_mm,
+        "--zmp-inset",
+        help="ZMP reference this far inside each stance foot's centre, toward the middle (mm).",
     ),
     separation: Optional[float] = typer.Option(None, "--separation", help="Feet apart (mm; default: the init pose's)."),
     lead: str = typer.Option("auto", "--lead", help="Foot that steps first: r, l or auto."),
@@ -43,7 +65,7 @@ def walk_command(
     preview: float = typer.Option(1.0, "--preview", help="Preview horizon of the controller (s)."),
     settle: float = typer.Option(1.0, "--settle", help="Hold after the last step (s)."),
     tolerance: float = typer.Option(0.5, "--tolerance", help="-o .mtn: key-frame tolerance (degrees)."),
-    compliance: int = typer.Option(3, "--compliance", help="-o .mtn / --port: the legs' compliance level 1…7."),
+    compliance: int = typer.Option(_LEG, "--compliance", help="-o .mtn / --port: the legs' compliance level 1…7."),
     first_page: int = typer.Option(
         1, "--first-page", help="-o .mtn/.bin: the walk's pages start at this page (links follow)."
     ),
@@ -61,6 +83,12 @@ def walk_command(
     model: Optional[Path] = opt.ModelOpt,
     limits: Optional[Path] = opt.LimitsOpt,
     masses: Optional[Path] = opt.MassesOpt,
+    plan_file: Optional[Path] = typer.Option(
+        None,
+        "--plan",
+        help='Footstep plan, JSON Lines, one step a line {"dx_mm": 30, "dy_mm": 0, "dtheta_deg": 5, "period_s": 0.4} '
+        "(- for stdin), instead of --steps/--distance.",
+    ),
     params_file: Optional[Path] = typer.Option(
         None,
         "--params",
@@ -81,7 +109,11 @@ def walk_command(
       bioloidctl walk --distance 300 --turn 5 -o report/
 
       bioloidctl walk --steps 4 | bioloidctl fk --input - --frames r_foot --format jsonl
+
+      bioloidctl walk tune --trials 6 -o params.json
     """
+    if ctx.invoked_subcommand is not None:
+        return  # walk tune …: the subcommand's own options
     from ..gait import report as rep
     from ..gait import walk as W
     from ..gait.footsteps import steps_for_distance
@@ -114,6 +146,14 @@ def walk_command(
         raise UsageError(f"unknown format {fmt!r}; use {', '.join(FORMATS)}", where="--format")
     if steps is not None and distance is not None:
         raise UsageError("give --steps or --distance, not both")
+    moves = None
+    if plan_file is not None:
+        from ..gait.footsteps import read_plan
+        from ..records.plain import read_lines
+
+        if distance is not None or ctx.get_parameter_source("steps").name not in ("DEFAULT", "DEFAULT_MAP"):
+            raise UsageError("a plan sets its own steps: drop --steps and --distance", where="--plan")
+        moves = read_plan(read_lines(str(plan_file)), where="stdin" if str(plan_file) == "-" else str(plan_file))
     if not (math.isfinite(tolerance) and 0.05 <= tolerance <= 10):
         raise UsageError(f"{tolerance} must be in [0.05, 10] degrees", where="--tolerance")
     if not 1 <= compliance <= 7:
@@ -154,7 +194,7 @@ def walk_command(
             )
         check_writable(o, folder=o.suffix == "")
     robot = opt.load_model(model, limits, masses)
-    w = W.generate(robot, params)
+    w = W.generate(robot, params, moves)
     summary = dict(w.summary)
     files, mtn_summary = rep.write_outputs(w, out, tolerance, compliance, first_page)
     if mtn_summary is not None:
@@ -212,4 +252,119 @@ def _play(w, port: str, baud: int, compliance: int, torque_on: bool, tolerance: 
         bus.close()
 
 
-__all__ = ["walk_command"]
+walk_app.callback(invoke_without_command=True)(walk_command)
+
+
+@walk_app.command("tune")
+@handle_errors
+def tune_command(
+    trials: int = typer.Option(30, "--trials", help="Candidates to simulate."),
+    seed: int = typer.Option(0, "--seed", help="Seed of the search and of the randomised physics."),
+    direction: str = typer.Option("forward", "--direction", help="forward, backward, left, right or turn."),
+    randomize: int = typer.Option(
+        4, "--randomize", help="Randomised runs a candidate (sim motion --randomize's physics); it must stand in all."
+    ),
+    steps: int = typer.Option(12, "--steps", "-n", help="Steps of each candidate's walk."),
+    engine: str = typer.Option("local", "--engine", help="local (every core) or dask."),
+    scheduler: Optional[str] = typer.Option(None, "--scheduler", help="Dask scheduler (default: a local cluster)."),
+    workers: int = typer.Option(2, "--workers", help="Workers of the local Dask cluster."),
+    out: Optional[Path] = typer.Option(
+        None, "-o", "--out", help="params.json (the best candidate: what walk --params reads) or a folder (report)."
+    ),
+    fmt: str = typer.Option("json", "--format", help="stdout: json (the summary) or jsonl (every trial)."),
+    model: Optional[Path] = opt.ModelOpt,
+    limits: Optional[Path] = opt.LimitsOpt,
+    masses: Optional[Path] = opt.MassesOpt,
+) -> None:
+    """Search the walk's knobs (step time, double support, step, foot lift, pelvis height, hip
+    pitch, ZMP inset, leg compliance, arm swing, ankle trim) in simulation (the sim extra) for the
+    fastest walk that stands in every one of its runs — the nominal one and --randomize randomised
+    ones —, keeps each servo's RMS torque within the AX-12A's rating and reaches its plan going
+    straight. Optuna's TPE sampler (the tune extra), seeded. stdout: the best candidate and what
+    it measured; -o params.json writes it for walk --params, -o DIR a report (params.json,
+    trials.jsonl, report.md, trials.png). Exit 1 when no candidate qualifies.
+
+    Examples:
+
+      bioloidctl walk tune --trials 6 -o params.json
+
+      bioloidctl walk tune --trials 40 --direction left --randomize 8 -o tune-left/
+    """
+    import shlex
+    import sys
+    import time
+
+    from ..fileio import check_writable
+    from ..gait import tune as T
+
+    if trials < 1 or trials > 100_000:
+        raise UsageError(f"{trials} must be in 1…100000", where="--trials")
+    if direction not in T.DIRECTIONS:
+        raise UsageError(f"{direction!r}: use {', '.join(T.DIRECTIONS)}", where="--direction")
+    if not 0 <= randomize <= 1000:
+        raise UsageError(f"{randomize} must be in 0…1000", where="--randomize")
+    if not 4 <= steps <= 200:
+        raise UsageError(f"{steps} must be in 4…200", where="--steps")
+    if engine not in ("local", "dask"):
+        raise UsageError(f"unknown engine {engine!r}; use local or dask", where="--engine")
+    if scheduler is not None and engine != "dask":
+        raise UsageError("a scheduler is for --engine dask", where="--scheduler")
+    if not 1 <= workers <= 256:
+        raise UsageError(f"{workers} must be in 1…256", where="--workers")
+    if fmt not in ("json", "jsonl"):
+        raise UsageError(f"unknown format {fmt!r}; use json or jsonl", where="--format")
+    if out is not None:
+        check_writable(out, folder=out.suffix.lower() != ".json")
+    T.require_extras()  # before anything runs: Optuna and MuJoCo, or the extra to install
+    robot = opt.load_model(model, limits, masses)
+    if engine == "dask":
+        from ..engines import DaskSession
+
+        session = DaskSession(scheduler, workers)
+    else:
+        from ..engines import LocalSession
+
+        session = LocalSession()
+    t0 = time.perf_counter()
+    best_so_far: list[float] = []
+    with session, progress_bar("tuning", trials) as update:
+
+        def progress(done: int, rec: dict) -> None:
+            if T.feasible(rec, direction):
+                best_so_far.append(rec.get("turn_deg_s" if direction == "turn" else "speed_mm_s") or 0.0)
+            if update is not None:
+                b = f"best {max(best_so_far):.1f}" if best_so_far else "none stands yet"
+                update(done, description=f"trial {done}/{trials} ({b})")
+
+        result = T.tune(robot, trials, seed, direction, steps, randomize, engine=session, progress=progress)
+    elapsed = time.perf_counter() - t0
+    recs = result["trials"]
+    good = [r for r in recs if T.feasible(r, direction)]
+    if fmt == "jsonl":
+        emit_jsonl(recs)
+    if result["best"] is None:
+        raise T.TuneError(
+            f"none of the {len(recs)} candidates stood in every run, within the torque bound and on course; "
+            "try more --trials"
+        )
+    files = []
+    if out is not None:
+        command = "bioloidctl walk tune " + " ".join(shlex.quote(a) for a in sys.argv[sys.argv.index("tune") + 1 :])
+        files = T.write_outputs(result, out, command)
+    summary = {
+        **T.params_file(result["best"], direction),
+        "trials": len(recs),
+        "feasible": len(good),
+        "seed": seed,
+        "randomize": randomize,
+        "steps": steps,
+        "engine": engine,
+        "elapsed_s": round(elapsed, 2),
+    }
+    if files:
+        summary["files"] = files
+    if fmt == "json":
+        emit_json(summary)
+
+
+__all__ = ["tune_command", "walk_app", "walk_command"]

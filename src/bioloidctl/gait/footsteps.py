@@ -44,6 +44,8 @@ class Plan:
     steps: tuple[Footstep, ...]
     centres: np.ndarray
     separation_mm: float
+    #: each footfall's step time (s), the closing step's last; ``None``: every step the walk's period
+    periods: tuple[float, ...] | None = None
 
     @property
     def distance_mm(self) -> float:
@@ -73,24 +75,102 @@ def plan(
     """The footsteps of ``steps`` steps (see the module's description)."""
     if steps < 1:
         raise UsageError(f"{steps}: a walk needs at least one step", where="--steps")
+    moves = np.tile([step_length_mm, lateral_mm, turn_deg], (steps, 1))
+    return plan_moves(moves, separation_mm, lead)
+
+
+#: the largest step a plan may ask (mm, mm, degrees): a step (dx, dy, dθ) must lie inside the
+#: ellipsoid with these half-axes, as walking controllers of this size clip their commands (OP3's
+#: and IKWalk's per-step limits); the numbers are this robot's tuned ranges (``walk tune``)
+STEP_LIMITS = (60.0, 30.0, 20.0)
+
+
+@dataclass(frozen=True)
+class Move:
+    """One step of a plan file: the body's centre moves ``dx_mm`` forward and ``dy_mm`` left in
+    its own heading, then turns ``dtheta_deg`` (+ = left); ``period_s`` its step time or ``None``."""
+
+    dx_mm: float
+    dy_mm: float = 0.0
+    dtheta_deg: float = 0.0
+    period_s: float | None = None
+
+
+def read_plan(lines, where: str = "--plan") -> list[Move]:
+    """A plan file's lines (or ``(line number, line)`` pairs; JSON Lines: ``{"dx_mm": 30, "dy_mm":
+    0, "dtheta_deg": 5, "period_s": 0.4}``; ``dy_mm``, ``dtheta_deg`` and ``period_s`` optional;
+    blank lines skipped) → moves, each
+    checked (finite, inside :data:`STEP_LIMITS`' ellipsoid, a period in [0.2, 5] s); a bad line
+    is one error naming it."""
+    import json
+
+    out: list[Move] = []
+    keys = ("dx_mm", "dy_mm", "dtheta_deg", "period_s")
+    numbered = [(n, x) if isinstance(x, str) else x for n, x in enumerate(lines, 1)]  # or (n, line) pairs
+    for n, line in numbered:
+        if not line.strip():
+            continue
+        at = f"{where}:{n}"
+        try:
+            d = json.loads(line)
+        except json.JSONDecodeError as exc:
+            raise UsageError(f"not a JSON object: {exc.msg}", where=at) from None
+        if not isinstance(d, dict) or "dx_mm" not in d:
+            raise UsageError('expected {"dx_mm": …, "dy_mm": …, "dtheta_deg": …, "period_s": …}', where=at)
+        bad = [k for k in d if k not in keys]
+        if bad:
+            raise UsageError(f"unknown key {bad[0]!r}; known: {', '.join(keys)}", where=at)
+        vals = {}
+        for k in keys:
+            v = d.get(k)
+            if v is None and k != "dx_mm":
+                continue
+            if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
+                raise UsageError(f"{k} {v!r} must be a finite number", where=at)
+            vals[k] = float(v)
+        m = Move(**vals)
+        ex, ey, et = STEP_LIMITS
+        r = (m.dx_mm / ex) ** 2 + (m.dy_mm / ey) ** 2 + (m.dtheta_deg / et) ** 2
+        if r > 1.0 + 1e-9:
+            raise UsageError(
+                f"step {len(out) + 1} (dx {m.dx_mm:g} mm, dy {m.dy_mm:g} mm, dθ {m.dtheta_deg:g}°) is beyond the step "
+                f"limits: (dx/{ex:g})² + (dy/{ey:g})² + (dθ/{et:g})² = {r:.2f} > 1",
+                where=at,
+            )
+        if m.period_s is not None and not 0.2 <= m.period_s <= 5.0:
+            raise UsageError(f"period_s {m.period_s:g} must be in [0.2, 5] s", where=at)
+        out.append(m)
+    if not out:
+        raise UsageError("the plan has no steps", where=where)
+    if len(out) > MAX_STEPS:
+        raise UsageError(f"{len(out)} steps: a walk is {MAX_STEPS} steps at most", where=where)
+    return out
+
+
+def plan_moves(moves, separation_mm: float = 77.0, lead: str = "auto", periods=None) -> Plan:
+    """The footsteps of a sequence of moves ``(N, 3)``: per step dx, dy (mm, the body's heading)
+    and dθ (degrees); ``periods`` ``(N,)`` each step's time or ``None``."""
+    moves = np.asarray(moves, dtype=np.float64).reshape(-1, 3)
     if separation_mm <= 0:
         raise UsageError(f"{separation_mm}: the feet must be apart", where="--separation")
     if lead == "auto":
-        toward_right = lateral_mm < 0 or (lateral_mm == 0 and turn_deg < 0)
+        first = next((m for m in moves if m[1] != 0 or m[2] != 0), moves[0])
+        toward_right = first[1] < 0 or (first[1] == 0 and first[2] < 0)
         lead = "r" if toward_right else "l"
     if lead not in ("r", "l"):
         raise UsageError(f"{lead!r}: the lead foot is r, l or auto", where="--lead")
     half = separation_mm / 2.0
     side_y = {"l": half, "r": -half}
     start = {s: Footstep(s, 0.0, side_y[s], 0.0, 0) for s in ("r", "l")}
-    turn = math.radians(turn_deg)
     centres = [np.zeros(3)]
     out: list[Footstep] = []
     side = lead
+    steps = len(moves)
     for k in range(1, steps + 1):
         c = centres[-1]
-        xy = c[:2] + _rot(c[2]) @ np.array([step_length_mm, lateral_mm])
-        yaw = c[2] + turn
+        dx, dy, dth = moves[k - 1]
+        xy = c[:2] + _rot(c[2]) @ np.array([dx, dy])
+        yaw = c[2] + math.radians(dth)
         centres.append(np.array([xy[0], xy[1], yaw]))
         p = xy + _rot(yaw) @ np.array([0.0, side_y[side]])
         out.append(Footstep(side, float(p[0]), float(p[1]), float(yaw), k))
@@ -98,7 +178,10 @@ def plan(
     c = centres[-1]
     p = c[:2] + _rot(c[2]) @ np.array([0.0, side_y[side]])
     out.append(Footstep(side, float(p[0]), float(p[1]), float(c[2]), steps + 1))
-    return Plan(start, tuple(out), np.array(centres), separation_mm)
+    per = None
+    if periods is not None:
+        per = tuple(float(v) for v in periods) + (float(periods[-1]),)  # the closing step: the last's
+    return Plan(start, tuple(out), np.array(centres), separation_mm, per)
 
 
 #: the most steps one walk takes (``walk --steps``)
@@ -122,4 +205,4 @@ def steps_for_distance(distance_mm: float, step_length_mm: float) -> tuple[int, 
     return n, distance_mm / n
 
 
-__all__ = ["Footstep", "Plan", "plan", "steps_for_distance"]
+__all__ = ["STEP_LIMITS", "Footstep", "Move", "Plan", "plan", "plan_moves", "read_plan", "steps_for_distance"]

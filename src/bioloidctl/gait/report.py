@@ -17,7 +17,7 @@ from .walk import Walk
 
 #: the walk pages' compliance level for the leg servos (slope 2**3 = 8): the stiff position servo
 #: the plan assumes; the arms keep the factory level 5 (docs/walk.md)
-LEG_COMPLIANCE = 3
+LEG_COMPLIANCE = 4  # the tuned walk's (gait.walk.TUNED_BY)
 ARM_COMPLIANCE = 5
 
 

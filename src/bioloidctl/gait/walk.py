@@ -58,28 +58,34 @@ class WalkError(BioloidError):
 
 @dataclass(frozen=True)
 class WalkParams:
-    """The knobs of a walk (mm, degrees, seconds). ``separation_mm`` ``None``: the init pose's."""
+    """The knobs of a walk (mm, degrees, seconds). ``separation_mm`` ``None``: the init pose's.
+    The defaults of the step and its timing, the lift, the pelvis, the lean, the ZMP inset, the
+    arm swing and the ankle trim are a tuning run's best (``walk tune``; :data:`TUNED_BY`)."""
 
     steps: int = 8
-    step_length_mm: float = 30.0
+    step_length_mm: float = 40.3917
     lateral_mm: float = 0.0
     turn_deg: float = 0.0
-    period_s: float = 0.6
-    double_support: float = 0.2
-    foot_lift_mm: float = 20.0
-    pelvis_height_mm: float = 190.0
-    hip_pitch_deg: float = 0.0
+    period_s: float = 0.3233
+    double_support: float = 0.1082
+    foot_lift_mm: float = 13.7869
+    pelvis_height_mm: float = 191.4992
+    hip_pitch_deg: float = 3.5588
     torso_roll_deg: float = 0.0
-    ankle_pitch_deg: float = 0.0
+    ankle_pitch_deg: float = 2.935
     ankle_roll_deg: float = 0.0
-    arm_swing: float = 0.0
-    zmp_inset_mm: float = 10.0
+    arm_swing: float = 0.1088
+    zmp_inset_mm: float = 5.6906
     separation_mm: float | None = None
     lead: str = "auto"
     rate_hz: float = 100.0
     preview_s: float = 1.0
     settle_s: float = 1.0
 
+
+#: the command whose best candidate the defaults are (docs/walk.md: what it measured); the legs'
+#: compliance level it chose, 4, is the pages' default (``gait.report.LEG_COMPLIANCE``)
+TUNED_BY = "bioloidctl walk tune --trials 300 --steps 20 --randomize 4 --seed 2"
 
 #: a parameters file's keys: every :class:`WalkParams` field, and the legs' compliance level of the
 #: pages written (``walk --compliance``)
@@ -227,11 +233,13 @@ class _Timeline:
 
 
 def timeline(plan: fsmod.Plan, p: WalkParams) -> _Timeline:
-    """Feet, ZMP reference, support and step per sample at ``p.rate_hz``."""
-    T, d = p.period_s, p.double_support
-    tss, tds = T * (1.0 - d), T * d
+    """Feet, ZMP reference, support and step per sample at ``p.rate_hz`` (each footfall in its
+    own step time when the plan gives them, else ``p.period_s``)."""
+    d = p.double_support
     n_ff = len(plan.steps)
-    total = HOLD_S + T + (n_ff - 1) * T + tss + T + p.settle_s
+    Ts = list(plan.periods) if plan.periods is not None else [p.period_s] * n_ff
+    T = Ts[0]
+    total = HOLD_S + T + sum(Ts[:-1]) + Ts[-1] * (1.0 - d) + Ts[-1] + p.settle_s
     K = round(total * p.rate_hz) + 1
     t = np.arange(K) / p.rate_hz
     cur = {s: np.array([f.x, f.y, 0.0, f.yaw]) for s, f in plan.start.items()}
@@ -254,6 +262,8 @@ def timeline(plan: fsmod.Plan, p: WalkParams) -> _Timeline:
     for i, fs in enumerate(plan.steps):
         stance = "r" if fs.side == "l" else "l"
         last = i == n_ff - 1
+        T = Ts[i]
+        tss, tds = T * (1.0 - d), T * d
         a, b = cur[fs.side].copy(), np.array([fs.x, fs.y, 0.0, fs.yaw])
         sel = (t >= t0) & (t < t0 + tss)
         s = (t[sel] - t0) / tss
@@ -357,15 +367,23 @@ def _pelvis_rotation(yaw: np.ndarray, p: WalkParams) -> np.ndarray:
     return _rz(yaw) @ (_ry(math.radians(p.hip_pitch_deg)) @ _rx(math.radians(p.torso_roll_deg)) @ R_ALIGN)
 
 
-def generate(robot: Robot, p: WalkParams) -> Walk:
-    """Generate and check the walk of ``p`` for ``robot`` (see the module's description)."""
+def generate(robot: Robot, p: WalkParams, moves=None) -> Walk:
+    """Generate and check the walk of ``p`` for ``robot`` (see the module's description);
+    ``moves`` (a list of :class:`~bioloidctl.gait.footsteps.Move`, a plan file's) replaces the
+    walk's ``steps`` × (step length, lateral, turn) by its own steps and step times."""
     _check_params(p)
     body = _Body(robot, p)
     sep = p.separation_mm
     if sep is None:
         W = body.tree.relative(["r_foot", "l_foot"], np.radians(body.init)[None], "pelvis")
         sep = float(abs(W["l_foot"][1][0, 0, 3] - W["r_foot"][1][0, 0, 3]))
-    plan = fsmod.plan(p.steps, p.step_length_mm, p.lateral_mm, p.turn_deg, sep, p.lead)
+    if moves is not None:
+        arr = [(m.dx_mm, m.dy_mm, m.dtheta_deg) for m in moves]
+        per = [p.period_s if m.period_s is None else m.period_s for m in moves]
+        plan = fsmod.plan_moves(arr, sep, p.lead, per if any(m.period_s is not None for m in moves) else None)
+        p = dataclasses.replace(p, steps=len(moves))
+    else:
+        plan = fsmod.plan(p.steps, p.step_length_mm, p.lateral_mm, p.turn_deg, sep, p.lead)
     tl = timeline(plan, p)
     K = len(tl.t)
     feet_T = {s: _poses(f[:, 0], f[:, 1], f[:, 2], _rz(f[:, 3]) @ R_ALIGN) for s, f in tl.feet.items()}
@@ -523,7 +541,8 @@ def _summary(w: Walk, zmp_model: np.ndarray) -> dict[str, Any]:
             P = w.feet[s][seg, :3, 3]
             slip = max(slip, float(np.linalg.norm(P - P[0], axis=1).max()))
     travel = w.T_ground_pelvis[-1, :3, 3] - w.T_ground_pelvis[0, :3, 3]
-    walking_s = p.steps * p.period_s  # the steady speed: N steps of one period each
+    # the steady speed: N steps of one period each (or of the plan's own step times)
+    walking_s = sum(w.plan.periods[:-1]) if w.plan.periods is not None else p.steps * p.period_s
     return {
         "steps": p.steps,
         "footfalls": len(w.plan.steps),

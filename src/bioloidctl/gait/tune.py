@@ -1,0 +1,494 @@
+"""Tune the walk in simulation: each candidate is generated, written as RoboPlus pages, played in
+MuJoCo as the controller plays them (``sim motion``'s path) and, when asked, replayed under
+randomised physics; the search keeps the fastest candidate that stands in every run, keeps its ZMP
+inside the feet and its servos within the AX-12A's continuous rating, and goes where it is meant
+to go. The optimiser is Optuna's (TPE by default, seeded: the same seed, the same trials).
+
+Speeds are measured, not commanded: the torso's travel in the walk's direction over the time the
+pages play (the walk's settle and the hold after it excluded), as for ROBOTIS' page 32
+(:func:`page_speed`), so the two compare in the same simulator.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from collections.abc import Callable
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from ..errors import BioloidError, UsageError
+from ..model.robot import Robot
+from .walk import MAX_SPEED_DEG_S, WalkError, WalkParams, generate
+
+#: the directions a tune walks, and the step knob that sets where it goes
+DIRECTIONS = ("forward", "backward", "left", "right", "turn")
+#: the share of the AX-12A's no-load speed a candidate's fastest joint may use: the rest is room
+#: for the same walk with a turn, a trim or a sideways step (the generator refuses beyond 100 %)
+SPEED_HEADROOM = 0.85
+#: how far a candidate's measured progress may miss its plan (a share of it)
+REACH_TOLERANCE = 0.10
+#: seconds the simulation holds the last pose after the pages (not counted in a speed)
+HOLD_S = 0.5
+#: the servos' torque bound (N·m), held against each servo's RMS torque over the walk (a
+#: continuous rating is thermal): the AX-12A's 0.3 N·m (ROBOTIS advises loads of at most 1/5 of
+#: the stall torque) × 1.25, since ROBOTIS' own forward walk (page 32) reaches 0.36 N·m RMS on the
+#: hip-roll servos in the same simulator, and a bound that rejects the robot's own walk is the
+#: model's error (docs/walk.md)
+CONTINUOUS_NM = 0.3 * 1.25
+
+
+@dataclass(frozen=True)
+class Knob:
+    """One searched parameter: a :class:`WalkParams` field (or ``compliance``) and its range."""
+
+    name: str
+    low: float
+    high: float
+    integer: bool = False
+
+
+#: the search space (mm, degrees, seconds); the step knob of each direction is added to it
+SPACE = (
+    Knob("period_s", 0.24, 0.6),
+    Knob("double_support", 0.1, 0.35),
+    Knob("foot_lift_mm", 10.0, 30.0),
+    Knob("pelvis_height_mm", 178.0, 198.0),
+    Knob("hip_pitch_deg", -4.0, 12.0),
+    Knob("zmp_inset_mm", 4.0, 20.0),
+    Knob("arm_swing", 0.0, 1.0),
+    Knob("ankle_pitch_deg", -3.0, 3.0),
+    Knob("compliance", 2, 5, integer=True),
+)
+#: per direction: the knob that moves the robot, its range, and which way its travel counts
+STEP_KNOB = {
+    "forward": (Knob("step_length_mm", 15.0, 60.0), "x", 1.0),
+    "backward": (Knob("step_length_mm", -45.0, -10.0), "x", -1.0),
+    "left": (Knob("lateral_mm", 8.0, 30.0), "y", 1.0),
+    "right": (Knob("lateral_mm", -30.0, -8.0), "y", -1.0),
+    "turn": (Knob("turn_deg", 4.0, 18.0), "turn", 1.0),
+}
+
+
+class TuneError(BioloidError):
+    """A tuning run that cannot go on (no candidate walked, a bad option)."""
+
+
+def _params(values: dict[str, Any], steps: int) -> tuple[WalkParams, int]:
+    fields = {f.name for f in dataclasses.fields(WalkParams)}
+    kw = {k: v for k, v in values.items() if k in fields}
+    kw["steps"] = steps
+    from .report import LEG_COMPLIANCE
+
+    return WalkParams(**kw), int(values.get("compliance", LEG_COMPLIANCE))
+
+
+def walk_motion(robot: Robot, p: WalkParams, compliance: int, moves=None):
+    """The walk of ``p`` (or of a plan's ``moves``) as a motion file (its pages from 1) and the
+    walk: ``(Motion, Walk)``."""
+    from ..motion import keyframes
+    from .report import pages_of
+
+    w = generate(robot, p, moves)
+    pages, _ = pages_of(w, leg_compliance=compliance)
+    return keyframes.motion_of(pages, list(robot.motor_ids)), w
+
+
+def _turn_unwrapped(robot: Robot, res) -> float:
+    """The torso's heading change over the run (degrees, + = left), unwrapped tick by tick (a
+    turning walk may pass 180°)."""
+    from ..kinematics import tree_of
+
+    front = tree_of(robot).parts[0].T[:3, :3].T @ np.array([1.0, 0.0, 0.0])
+    f = res.T_world_torso[:, :3, :3] @ front
+    return float(np.degrees(np.unwrap(np.arctan2(f[:, 1], f[:, 0]))[-1] - np.arctan2(f[0, 1], f[0, 0])))
+
+
+def _progress(rep: dict[str, Any], axis: str) -> float:
+    if axis == "turn":
+        return float(rep["turn_deg"])
+    return float(rep["travel_mm"][0 if axis == "x" else 1])
+
+
+def evaluate(
+    robot: Robot,
+    values: dict[str, Any],
+    direction: str = "forward",
+    steps: int = 20,
+    randomize: int = 0,
+    seed: int = 0,
+    mapper=None,
+) -> dict[str, Any]:
+    """Generate, write and simulate one candidate → a record: ``params`` (the :class:`WalkParams`
+    values and ``compliance``), ``ok`` (generated and simulated), ``stood`` (the nominal run did not
+    fall), ``stood_fraction`` (of the nominal and ``randomize`` randomised runs), ``speed_mm_s``
+    (or ``turn_deg_s``: measured progress over the pages' time), ``planned`` and ``reached``
+    (progress commanded and measured, mm or °), ``reach`` (their ratio), ``drift`` (progress off
+    the direction: mm sideways, or mm of travel for a turn), ``zmp_margin_p5_mm``,
+    ``max_torque_nm``, ``overload_ids``, and ``why`` when not ``ok``."""
+    from ..errors import SimulationError
+    from ..sim import jobs
+
+    _, axis, sign = STEP_KNOB[direction]
+    rec: dict[str, Any] = {"params": dict(values), "ok": False, "stood": False, "stood_fraction": 0.0}
+    try:  # a sideways walk or a turn in place does not also step forward
+        still = {"step_length_mm": 0.0} if direction in ("left", "right", "turn") else {}
+        p, compliance = _params({**still, **values}, steps)
+        m, w = walk_motion(robot, p, compliance)
+    except (WalkError, UsageError, ValueError) as exc:
+        rec["why"] = f"not generated: {exc}"
+        return rec
+    planned = _planned(w, axis)
+    try:
+        job = jobs.motion_job(robot, m, 1, hold_s=HOLD_S, start="stand", source="tune", from_="init")
+        res = jobs.run(robot, job)
+    except SimulationError as exc:
+        rec["why"] = f"not simulated: {exc}"
+        return rec
+    rep = res.report
+    played = max(rep["sim_seconds"] - HOLD_S - p.settle_s, 1e-6)
+    reached = _turn_unwrapped(robot, res) if axis == "turn" else _progress(rep, axis)
+    # the continuous rating is thermal: the RMS torque over the walk, not its peaks
+    rms = np.sqrt(np.mean(np.square(res.torque_nm), axis=0))
+    over = [int(i) for i, v in zip(res.motor_ids, rms) if v > CONTINUOUS_NM]
+    rec.update(
+        ok=True,
+        stood=not rep["fell"],
+        planned=round(planned, 2),
+        reached=round(reached, 2),
+        reach=round(reached / planned, 4) if planned else None,
+        drift=round(float(rep["travel_mm"][1] if axis == "x" else rep["travel_mm"][0]), 2)
+        if axis != "turn"
+        else round(float(np.hypot(*rep["travel_mm"])), 2),
+        zmp_margin_p5_mm=rep.get("zmp_margin_p5_mm"),
+        max_torque_nm=round(max(rep["max_torque_nm"].values()), 3),
+        rms_torque_nm=round(float(rms.max()), 3),
+        overload_ids=over,
+        duration_s=round(played, 3),
+        max_joint_speed_deg_s=round(float(w.summary["max_joint_speed_deg_s"]), 1),
+    )
+    rec["turn_deg_s" if axis == "turn" else "speed_mm_s"] = round(sign * reached / played, 2)
+    stood = [not rep["fell"]]
+    if randomize:
+        rz = jobs.randomized(robot, job, randomize, seed, 0.0, True, mapper)
+        rec["randomized"] = rz
+        stood += [True] * round(rz["stood_fraction"] * rz["runs"]) + [False] * (
+            rz["runs"] - round(rz["stood_fraction"] * rz["runs"])
+        )
+    rec["stood_fraction"] = round(sum(stood) / len(stood), 4)
+    return rec
+
+
+def follow_plan(robot: Robot, values: dict[str, Any], moves) -> dict[str, Any]:
+    """Simulate the walk of a plan file's ``moves`` with the knobs ``values`` (a parameters
+    file's) → ``planned`` and ``reached`` (the body's end: x, y mm and heading °, start's ground
+    frame), ``error_mm`` (between them), ``path_mm`` (the plan's length), ``error_share`` (error
+    over path) and ``fell``."""
+    from ..sim import jobs
+
+    p, compliance = _params(values, len(moves))
+    m, w = walk_motion(robot, p, compliance, moves)
+    res = jobs.run(robot, jobs.motion_job(robot, m, 1, hold_s=HOLD_S, start="stand", source="plan", from_="init"))
+    end = w.plan.centres[-1]
+    got = (*res.report["travel_mm"], _turn_unwrapped(robot, res))
+    err = float(np.hypot(got[0] - end[0], got[1] - end[1]))
+    return {
+        "planned": [round(float(end[0]), 1), round(float(end[1]), 1), round(float(np.degrees(end[2])), 1)],
+        "reached": [round(float(v), 1) for v in got],
+        "error_mm": round(err, 1),
+        "path_mm": round(w.plan.distance_mm, 1),
+        "error_share": round(err / max(w.plan.distance_mm, 1e-9), 4),
+        "fell": res.report["fell"],
+    }
+
+
+def _planned(w, axis: str) -> float:
+    """The walk's commanded progress: the body centre's end (x, y mm, or yaw °) in the start's
+    ground frame."""
+    end = w.plan.centres[-1]
+    if axis == "turn":
+        return float(np.degrees(end[2]))
+    return float(end[0 if axis == "x" else 1])
+
+
+def score(rec: dict[str, Any], direction: str) -> float:
+    """What the search maximises: the measured speed (mm/s; °/s for a turn) of a candidate that
+    stood in every run, kept its servos within the continuous rating and reached its plan within
+    :data:`REACH_TOLERANCE` without drifting more than a quarter of its progress sideways; otherwise below zero, by
+    how far it missed (so the search is led back toward walks that stand)."""
+    if not rec.get("ok"):
+        return -1000.0
+    key = "turn_deg_s" if direction == "turn" else "speed_mm_s"
+    speed = float(rec.get(key, 0.0))
+    penalty = 0.0
+    penalty += (1.0 - rec["stood_fraction"]) * 200.0
+    if rec.get("overload_ids"):
+        penalty += 20.0 * len(rec["overload_ids"])
+    reach = rec.get("reach")
+    if reach is not None and not 1.0 - REACH_TOLERANCE <= reach <= 1.0 + REACH_TOLERANCE:
+        penalty += 100.0 * abs(1.0 - reach)
+    fast = rec.get("max_joint_speed_deg_s")
+    if fast is not None and fast > SPEED_HEADROOM * MAX_SPEED_DEG_S:  # no room left for a turn or a trim
+        penalty += (fast - SPEED_HEADROOM * MAX_SPEED_DEG_S) * 2.0
+    prog = abs(float(rec.get("reached", 0.0)))
+    if direction != "turn" and prog > 0 and abs(rec.get("drift", 0.0)) > 0.25 * prog:
+        penalty += 50.0 * abs(rec["drift"]) / prog
+    return speed - penalty if penalty == 0 else min(speed, 0.0) - penalty
+
+
+def feasible(rec: dict[str, Any], direction: str) -> bool:
+    """A candidate the tuner may keep: :func:`score` without a penalty."""
+    return bool(rec.get("ok")) and score(rec, direction) >= 0.0 and rec["stood_fraction"] == 1.0
+
+
+def _space(direction: str) -> tuple[Knob, ...]:
+    if direction not in DIRECTIONS:
+        raise UsageError(f"--direction {direction!r}: use {', '.join(DIRECTIONS)}", where="--direction")
+    return (STEP_KNOB[direction][0], *SPACE)
+
+
+def require_extras():
+    """Optuna (the ``tune`` extra) and MuJoCo (``sim``), or one line naming the extra to install.
+    Returns the ``optuna`` module."""
+    from ..optional import require
+    from ..sim import require_mujoco
+
+    optuna = require("optuna", "walk tune needs Optuna: pip install 'bioloidctl[tune]'")
+    require_mujoco()
+    return optuna
+
+
+def tune(
+    robot: Robot,
+    trials: int = 30,
+    seed: int = 0,
+    direction: str = "forward",
+    steps: int = 12,
+    randomize: int = 4,
+    engine: Callable | None = None,
+    storage: Any = None,
+    progress: Callable[[int, dict[str, Any]], None] | None = None,
+    start: dict[str, Any] | None = None,
+) -> dict[str, Any]:
+    """Search the walk's knobs (:data:`SPACE` and the direction's step) with Optuna's TPE sampler
+    (seeded): ``trials`` candidates, each :func:`evaluate`-d with ``randomize`` randomised runs,
+    ``engine`` a :class:`~bioloidctl.engines.LocalSession` or
+    :class:`~bioloidctl.engines.DaskSession` evaluating ``engine.width`` candidates at a time
+    (Optuna's ask-and-tell in batches; default: here, one at a time), ``storage`` an Optuna
+    storage (default: in memory, in this process: the study lives here and only the
+    evaluations travel), ``start`` a first candidate to try (default: the built-in
+    defaults). Returns ``{"best": record | None, "trials": [records], "direction", "seed", …}``."""
+    optuna = require_extras()
+    optuna.logging.set_verbosity(optuna.logging.WARNING)
+    knobs = _space(direction)
+    sampler = optuna.samplers.TPESampler(seed=seed, n_startup_trials=min(8, max(2, trials // 3)))
+    study = optuna.create_study(direction="maximize", sampler=sampler, storage=storage)
+    first = dict(start or {})
+    defaults = WalkParams()
+    from .report import LEG_COMPLIANCE
+
+    base = {k.name: getattr(defaults, k.name, LEG_COMPLIANCE) for k in knobs}
+    base["compliance"] = LEG_COMPLIANCE
+    knob0 = knobs[0]
+    base[knob0.name] = min(max(base[knob0.name], knob0.low), knob0.high) if base[knob0.name] else knob0.low
+    study.enqueue_trial({**base, **{k: v for k, v in first.items() if k in base}})
+    records: list[dict[str, Any]] = []
+    width = engine.width if engine is not None else 1
+    done = 0
+    while done < trials:
+        batch = [study.ask() for _ in range(min(width, trials - done))]
+        cands = [_suggest(t, knobs) for t in batch]
+        items = [(i, c) for i, c in enumerate(cands)]
+
+        base_no = done
+
+        def one(i: int, values: dict[str, Any], _seed=seed, _base=base_no) -> dict[str, Any]:
+            return evaluate(robot, values, direction, steps, randomize, _seed + _base + i)
+
+        recs = engine.map(one, items) if engine is not None else [one(i, c) for i, c in items]
+        for t, rec in zip(batch, recs):
+            rec["trial"] = t.number
+            rec["score"] = round(score(rec, direction), 3)
+            study.tell(t, rec["score"])
+            records.append(rec)
+            done += 1
+            if progress is not None:
+                progress(done, rec)
+    good = [r for r in records if feasible(r, direction)]
+    key = "turn_deg_s" if direction == "turn" else "speed_mm_s"
+    best = max(good, key=lambda r: r.get(key, 0.0)) if good else None
+    return {
+        "direction": direction,
+        "seed": seed,
+        "trials": records,
+        "steps": steps,
+        "randomize": randomize,
+        "best": best,
+        "sampler": "optuna TPE",
+    }
+
+
+def _suggest(trial, knobs: tuple[Knob, ...]) -> dict[str, Any]:
+    out: dict[str, Any] = {}
+    for k in knobs:
+        if k.integer:
+            out[k.name] = trial.suggest_int(k.name, int(k.low), int(k.high))
+        else:
+            out[k.name] = round(trial.suggest_float(k.name, k.low, k.high), 4)
+    return out
+
+
+def params_file(best: dict[str, Any], direction: str) -> dict[str, Any]:
+    """What ``walk tune -o params.json`` writes and ``walk --params`` reads: the best candidate's
+    knobs under ``"params"``, with what it measured beside them."""
+    key = "turn_deg_s" if direction == "turn" else "speed_mm_s"
+    still = {"step_length_mm": 0.0} if direction in ("left", "right", "turn") else {}
+    return {
+        "params": {**still, **best["params"]},  # a sideways walk or a turn does not step forward
+        "direction": direction,
+        key: best.get(key),
+        "stood_fraction": best.get("stood_fraction"),
+        "reach": best.get("reach"),
+        "trial": best.get("trial"),
+    }
+
+
+def write_outputs(result: dict[str, Any], out, command: str | None = None) -> list[str]:
+    """``-o params.json``: the best candidate (:func:`params_file`); ``-o DIR``: a report folder,
+    all its files or none: ``params.json``, ``trials.jsonl`` (every candidate), ``report.md`` (the
+    best candidates, the command) and ``trials.png`` (each trial's measured speed, the best so
+    far, the feasible ones marked). Returns the paths written."""
+    import json
+    from pathlib import Path
+
+    from ..fileio import StagedDir, write_atomic
+
+    best, direction = result["best"], result["direction"]
+    params = (json.dumps(params_file(best, direction), indent=1) + "\n").encode()
+    out = Path(out)
+    if out.suffix.lower() == ".json":
+        write_atomic(out, params)
+        return [str(out)]
+    names = ["params.json", "trials.jsonl", "report.md", "trials.png"]
+    with StagedDir(out) as d:
+        write_atomic(d / names[0], params)
+        write_atomic(d / names[1], "".join(json.dumps(r) + "\n" for r in result["trials"]).encode())
+        write_atomic(d / names[2], _markdown(result, command).encode())
+        _plot(result, d / names[3])
+    return [str(out / n) for n in names]
+
+
+def _key(direction: str) -> str:
+    return "turn_deg_s" if direction == "turn" else "speed_mm_s"
+
+
+def _markdown(result: dict[str, Any], command: str | None) -> str:
+    direction = result["direction"]
+    key, unit = _key(direction), ("°/s" if direction == "turn" else "mm/s")
+    good = sorted((r for r in result["trials"] if feasible(r, direction)), key=lambda r: -r.get(key, 0.0))
+    lines = [
+        f"# walk tune: {direction}",
+        "",
+        f"{len(result['trials'])} trials (seed {result['seed']}, {result['steps']} steps each, "
+        f"{result['randomize']} randomised runs a candidate), {len(good)} stood in every run.",
+        "",
+    ]
+    if command:
+        lines += ["    " + command, ""]
+    knobs = [k.name for k in _space(direction)]
+    lines += [
+        f"| trial | {unit} | reach | stood | " + " | ".join(knobs) + " |",
+        "|---" * (4 + len(knobs)) + "|",
+    ]
+    for r in good[:10]:
+        vals = " | ".join(f"{r['params'].get(k, '')}" for k in knobs)
+        lines.append(f"| {r['trial']} | {r.get(key)} | {r.get('reach')} | {r['stood_fraction']} | {vals} |")
+    lines += ["", "![Speed per trial](trials.png)", ""]
+    return "\n".join(lines)
+
+
+def _plot(result: dict[str, Any], path) -> None:
+    import io
+
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from ..fileio import write_atomic
+
+    direction = result["direction"]
+    key = _key(direction)
+    recs = result["trials"]
+    n = [r["trial"] for r in recs]
+    v = [r.get(key) if r.get(key) is not None else np.nan for r in recs]
+    ok = [feasible(r, direction) for r in recs]
+    best, run = [], -np.inf
+    for r, f in zip(recs, ok):
+        if f:
+            run = max(run, r.get(key, -np.inf))
+        best.append(run if np.isfinite(run) else np.nan)
+    fig, ax = plt.subplots(figsize=(7, 3.5))
+    ax.scatter(
+        [a for a, f in zip(n, ok) if not f],
+        [b for b, f in zip(v, ok) if not f],
+        c="0.6",
+        s=14,
+        label="fell, overloaded or off course",
+    )
+    ax.scatter(
+        [a for a, f in zip(n, ok) if f],
+        [b for b, f in zip(v, ok) if f],
+        c="tab:green",
+        s=18,
+        label="stood in every run",
+    )
+    ax.plot(n, best, c="tab:green", lw=1.2, label="best so far")
+    ax.set_xlabel("trial")
+    ax.set_ylabel("°/s" if direction == "turn" else "measured speed, mm/s")
+    ax.set_title(f"walk tune — {direction}")
+    ax.legend(loc="best", fontsize=8)
+    fig.tight_layout()
+    buf = io.BytesIO()
+    fig.savefig(buf, format="png", dpi=90)
+    plt.close(fig)
+    write_atomic(path, buf.getvalue())
+
+
+def page_speed(robot: Robot, m, page: int = 32, loops: int = 10) -> dict[str, Any]:
+    """ROBOTIS' walk on ``page`` of motion ``m`` (the official forward walk: 32) played ``loops``
+    times then its exit, from the file's ready pose, measured as :func:`evaluate` measures a
+    candidate: ``speed_mm_s`` (travel x over the pages' time), ``travel_mm``, ``fell``."""
+    from ..sim import jobs
+
+    job = jobs.motion_job(robot, m, page, loops=loops, hold_s=HOLD_S, start="stand", source=str(m.source))
+    rep = jobs.run(robot, job).report
+    played = max(rep["sim_seconds"] - HOLD_S, 1e-6)
+    return {
+        "page": page,
+        "loops": loops,
+        "speed_mm_s": round(float(rep["travel_mm"][0]) / played, 2),
+        "travel_mm": rep["travel_mm"],
+        "fell": rep["fell"],
+        "duration_s": round(played, 3),
+    }
+
+
+__all__ = [
+    "DIRECTIONS",
+    "SPACE",
+    "STEP_KNOB",
+    "Knob",
+    "TuneError",
+    "evaluate",
+    "feasible",
+    "follow_plan",
+    "page_speed",
+    "params_file",
+    "require_extras",
+    "score",
+    "tune",
+    "walk_motion",
+    "write_outputs",
+]

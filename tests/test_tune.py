@@ -1,0 +1,191 @@
+"""walk tune (#26): the search in simulation, its outputs, and what walk --params makes of them."""
+
+from __future__ import annotations
+
+import json
+
+import pytest
+
+pytest.importorskip("mujoco", reason="the sim extra (mujoco) is not installed")
+pytest.importorskip("optuna", reason="the tune extra (optuna) is not installed")
+
+from bioloidctl.gait import tune
+
+
+def test_tune_six_trials_writes_params_that_walk_takes(cli, tmp_path):
+    p = tmp_path / "params.json"
+    r = cli("walk", "tune", "--trials", "6", "-o", str(p))
+    assert r.code == 0, r.err
+    s = json.loads(r.out)
+    assert s["trials"] == 6 and 1 <= s["feasible"] <= 6 and s["files"] == [str(p)]
+    assert s["stood_fraction"] == 1.0 and s["speed_mm_s"] > 0
+    d = json.loads(p.read_text())
+    assert set(d["params"]) >= {"period_s", "step_length_mm", "double_support", "pelvis_height_mm", "compliance"}
+    w = cli("walk", "--params", str(p), "--steps", "4", "--format", "summary")
+    assert w.code == 0, w.err
+    assert json.loads(w.out)["distance_mm"] == pytest.approx(4 * d["params"]["step_length_mm"], rel=0.01)
+    # a flag given explicitly still wins over the file
+    w = cli("walk", "--params", str(p), "--steps", "4", "--period", "0.6", "--format", "summary")
+    assert (
+        json.loads(w.out)["duration_s"]
+        > json.loads(cli("walk", "--params", str(p), "--steps", "4", "--format", "summary").out)["duration_s"]
+    )
+
+
+def test_the_same_seed_gives_the_same_search(cli):
+    a = cli("walk", "tune", "--trials", "3", "--randomize", "1", "--seed", "5", "--format", "jsonl")
+    b = cli("walk", "tune", "--trials", "3", "--randomize", "1", "--seed", "5", "--format", "jsonl")
+    assert a.code == b.code == 0, a.err + b.err
+    ra, rb = ([json.loads(x) for x in r.out.splitlines()] for r in (a, b))
+    assert [x["params"] for x in ra] == [x["params"] for x in rb] and [x["score"] for x in ra] == [
+        x["score"] for x in rb
+    ]
+    from bioloidctl.gait.walk import WalkParams
+
+    assert ra[0]["trial"] == 0 and ra[0]["params"]["period_s"] == WalkParams().period_s  # the defaults first
+
+
+def test_the_report_folder(cli, tmp_path):
+    d = tmp_path / "rep"
+    r = cli("walk", "tune", "--trials", "4", "--randomize", "1", "-o", str(d))
+    assert r.code == 0, r.err
+    assert sorted(x.name for x in d.iterdir()) == ["params.json", "report.md", "trials.jsonl", "trials.png"]
+    recs = [json.loads(x) for x in (d / "trials.jsonl").read_text().splitlines()]
+    assert len(recs) == 4 and all({"trial", "score", "params", "stood_fraction"} <= set(x) for x in recs)
+    assert (d / "trials.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    assert "walk tune --trials 4" in (d / "report.md").read_text()
+
+
+def test_each_direction_searches_its_own_step(robot):
+    for direction, key, sign in (
+        ("backward", "step_length_mm", -1),
+        ("left", "lateral_mm", 1),
+        ("turn", "turn_deg", 1),
+    ):
+        out = tune.tune(robot, trials=2, direction=direction, steps=4, randomize=0)
+        assert all(sign * r["params"][key] > 0 for r in out["trials"]), direction
+
+
+def test_dask_engine_equals_local(cli):
+    a = cli("walk", "tune", "--trials", "2", "--randomize", "0", "--format", "jsonl")
+    b = cli(
+        "walk", "tune", "--trials", "2", "--randomize", "0", "--engine", "dask", "--workers", "1", "--format", "jsonl"
+    )
+    assert a.code == b.code == 0, a.err + b.err
+    assert [json.loads(x)["score"] for x in a.out.splitlines()] == [json.loads(x)["score"] for x in b.out.splitlines()]
+
+
+@pytest.mark.parametrize(
+    ("args", "needle"),
+    [
+        (["--direction", "up"], "--direction"),
+        (["--trials", "0"], "--trials"),
+        (["--scheduler", "tcp://127.0.0.1:1"], "--engine dask"),
+        (["--steps", "2"], "--steps"),
+        (["--format", "csv"], "--format"),
+        (["-o", ""], "empty path"),
+    ],
+)
+def test_bad_options_are_one_line_and_nothing_runs(cli, tmp_path, args, needle):
+    r = cli("walk", "tune", *args)
+    assert r.code == 2 and r.out == "" and needle in r.err and r.err.count("\n") == 1, r.err
+
+
+def test_the_score_keeps_only_walks_that_stand_on_course():
+    good = {
+        "ok": True,
+        "stood_fraction": 1.0,
+        "speed_mm_s": 60.0,
+        "reach": 1.0,
+        "reached": 300.0,
+        "drift": 5.0,
+        "overload_ids": [],
+    }
+    assert tune.score(good, "forward") == 60.0 and tune.feasible(good, "forward")
+    for bad in (
+        {**good, "stood_fraction": 0.75},  # one randomised run fell
+        {**good, "overload_ids": [13]},  # a knee beyond its continuous rating
+        {**good, "reach": 0.5},  # half the plan
+        {**good, "drift": 150.0},  # sideways half as far as forward
+        {"ok": False, "stood_fraction": 0.0},
+    ):
+        assert tune.score(bad, "forward") < 0 and not tune.feasible(bad, "forward"), bad
+    assert tune.score({**good, "stood_fraction": 0.5}, "forward") < tune.score(
+        {**good, "stood_fraction": 0.75}, "forward"
+    )
+
+
+def test_a_plan_file_walks_its_own_steps(cli, tmp_path):
+    plan = tmp_path / "plan.jsonl"
+    plan.write_text('{"dx_mm": 30}\n\n{"dx_mm": 30, "dtheta_deg": 10}\n{"dx_mm": 20, "dy_mm": 10, "period_s": 0.5}\n')
+    r = cli("walk", "--plan", str(plan), "--period", "0.6", "--format", "summary")
+    assert r.code == 0, r.err
+    s = json.loads(r.out)
+    assert s["steps"] == 3 and s["distance_mm"] == pytest.approx(60 + (20**2 + 10**2) ** 0.5)
+    plan2 = tmp_path / "plan2.jsonl"
+    plan2.write_text('{"dx_mm": 30}\n{"dx_mm": 30, "dtheta_deg": 10}\n{"dx_mm": 20, "dy_mm": 10}\n')
+    slower = json.loads(cli("walk", "--plan", str(plan2), "--period", "0.6", "--format", "summary").out)
+    # 0.6 s, not 0.5 s: the third step, and the closing step (single support + a period) after it
+    assert slower["duration_s"] == pytest.approx(s["duration_s"] + 0.1 + 0.1 * 1.8, abs=0.02)
+
+
+@pytest.mark.parametrize(
+    ("text", "needle"),
+    [
+        ('{"dx_mm": 90}\n', "beyond the step limits"),  # outside the dx/dy/dθ ellipsoid
+        ('{"dx_mm": 40, "dy_mm": 20, "dtheta_deg": 10}\n', "beyond the step limits"),
+        ('{"dx_mm": 30}\n{"dx": 9}\n', ":2: expected"),
+        ('{"dx_mm": 30, "speed": 1}\n', "unknown key 'speed'"),
+        ('{"dx_mm": NaN}\n', "finite"),
+        ('{"dx_mm": 30, "period_s": 0.05}\n', "period_s"),
+        ("\n", "no steps"),
+    ],
+)
+def test_a_bad_plan_names_its_line(cli, tmp_path, text, needle):
+    f = tmp_path / "bad.jsonl"
+    f.write_text(text)
+    r = cli("walk", "--plan", str(f), "-o", str(tmp_path / "w.mtn"))
+    assert r.code == 2 and r.out == "" and needle in r.err and r.err.count("\n") == 1, r.err
+    assert not (tmp_path / "w.mtn").exists()
+
+
+def test_a_plan_with_steps_is_a_usage_error(cli, tmp_path):
+    f = tmp_path / "p.jsonl"
+    f.write_text('{"dx_mm": 30}\n')
+    r = cli("walk", "--plan", str(f), "--steps", "3")
+    assert r.code == 2 and "drop --steps" in r.err
+
+
+EXAMPLES = __import__("pathlib").Path(__file__).resolve().parents[1] / "examples" / "walk"
+
+
+@pytest.mark.parametrize("direction", tune.DIRECTIONS)
+def test_each_tuned_direction_reaches_its_plan_within_ten_percent(robot, direction):
+    """examples/walk/<direction>.json, a tuning run's best (its command inside), walks the way it
+    says and reaches its planned travel within 10 % in simulation (#26)."""
+    f = json.loads((EXAMPLES / f"{direction}.json").read_text())
+    assert f["direction"] == direction and f["command"].startswith("bioloidctl walk tune")
+    rec = tune.evaluate(robot, f["params"], direction, steps=12, randomize=0)
+    assert rec["ok"] and rec["stood"], rec.get("why")
+    assert abs(rec["reach"] - 1.0) <= 0.10, rec
+    assert (rec.get("speed_mm_s") or rec.get("turn_deg_s")) > 0
+
+
+def test_the_default_walk_is_the_tuned_forward_walk_and_stands_randomised(robot):
+    from bioloidctl.engines import LocalSession
+    from bioloidctl.gait.walk import WalkParams
+
+    best = json.loads((EXAMPLES / "forward.json").read_text())["params"]
+    d = WalkParams()
+    assert all(getattr(d, k) == v for k, v in best.items() if k != "compliance")
+    with LocalSession() as s:
+        rec = tune.evaluate(robot, {}, "forward", steps=20, randomize=10, seed=100, mapper=s.mapper)
+    assert rec["stood_fraction"] >= 0.9 and abs(rec["reach"] - 1.0) <= 0.10, rec
+
+
+def test_a_plan_file_reaches_its_plan_in_simulation(robot):
+    from bioloidctl.gait import footsteps
+
+    moves = footsteps.read_plan((EXAMPLES / "plan.jsonl").read_text().splitlines())
+    got = tune.follow_plan(robot, {}, moves)
+    assert not got["fell"] and got["error_share"] <= 0.10, got
