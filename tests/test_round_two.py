@@ -25,6 +25,8 @@ def limits_commands() -> list[str]:
 
     def walk(c, path):
         if hasattr(c, "commands"):
+            if path and any("--limits" in getattr(p, "opts", []) for p in c.params):
+                yield path, c  # a group that is a command too (walk, with walk tune and walk kick)
             for n, sub in c.commands.items():
                 yield from walk(sub, [*path, n])
         else:
@@ -47,6 +49,8 @@ LIMITS_ARGS = {
     "convert": ["-o", "{tmp}/x.glb"],
     "workspace": ["--chain", "r_leg", "-o", "{tmp}/ws"],
     "walk": ["--steps", "2", "-o", "{tmp}/walk"],
+    "walk kick": ["--foot", "r", "-o", "{tmp}/kick.mtn"],
+    "walk tune": ["--trials", "1", "-o", "{tmp}/tuned.json"],
     "view": ["--seconds", "1", "--port", "0"],
     "servo write": ["goal_position", "512", "--ids", "15"],
     "servo pose": ["--pose", "init", "--angles", "15=-60", "--torque-on"],
@@ -436,7 +440,19 @@ def test_reading_fixes_of_item_8(cli, tmp_path):
     r = cli("motion", "info", mtn)
     assert "255 pages (225 with steps or a name)" in r.out
     w = json.loads(
-        cli("walk", "--distance", "300", "--turn", "5", "--format", "summary", "-o", str(tmp_path / "w.mtn")).out
+        cli(
+            "walk",
+            "--distance",
+            "300",
+            "--step-length",
+            "30",
+            "--turn",
+            "5",
+            "--format",
+            "summary",
+            "-o",
+            str(tmp_path / "w.mtn"),
+        ).out
     )
     assert w["distance_mm"] == pytest.approx(300.0) and w["displacement_mm"] == pytest.approx(290.66, abs=0.01)
     r = cli("com", "--pose", "init", "--format", "csv")

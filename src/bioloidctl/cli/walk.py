@@ -111,6 +111,8 @@ def walk_command(
       bioloidctl walk --steps 4 | bioloidctl fk --input - --frames r_foot --format jsonl
 
       bioloidctl walk tune --trials 6 -o params.json
+
+      bioloidctl walk kick --foot r -o kick.mtn
     """
     if ctx.invoked_subcommand is not None:
         return  # walk tune …: the subcommand's own options
@@ -186,17 +188,27 @@ def walk_command(
     from ..fileio import check_writable
 
     for o in out:  # every output named and writable before the walk is computed
-        if o.suffix.lower() not in (".mtn", ".bin", ".glb", ".gltf", ".jsonl", ".csv", ".json", ""):
-            raise UsageError(
-                f"unknown output type {o.suffix.lower()!r}; "
-                "use .mtn, .bin, .glb, .gltf, .jsonl, .csv, .json or a folder",
-                where="-o",
-            )
+        _check_out(o)
         check_writable(o, folder=o.suffix == "")
     robot = opt.load_model(model, limits, masses)
     w = W.generate(robot, params, moves)
     summary = dict(w.summary)
     files, mtn_summary = rep.write_outputs(w, out, tolerance, compliance, first_page)
+    _finish(w, summary, files, mtn_summary, fmt, out, port, baud, compliance, torque_on, tolerance)
+
+
+def _check_out(o: Path) -> None:
+    if o.suffix.lower() not in (".mtn", ".bin", ".glb", ".gltf", ".jsonl", ".csv", ".json", ""):
+        raise UsageError(
+            f"unknown output type {o.suffix.lower()!r}; use .mtn, .bin, .glb, .gltf, .jsonl, .csv, .json or a folder",
+            where="-o",
+        )
+
+
+def _finish(w, summary, files, mtn_summary, fmt, out, port, baud, compliance, torque_on, tolerance) -> None:
+    """Play on the servos when asked, then stdout: the summary or the samples."""
+    from ..gait import report as rep
+
     if mtn_summary is not None:
         summary["mtn"] = mtn_summary
     if port is not None:
@@ -242,7 +254,12 @@ def _play(w, port: str, baud: int, compliance: int, torque_on: bool, tolerance: 
     pages, _ = rep.pages_of(w, tolerance, compliance)
     bus = open_servo_bus(port, baud)
     try:
-        err_console.print(f"walking {w.summary['distance_mm']:.0f} mm", markup=False)
+        what = (
+            f"kicking with the {'right' if w.summary['foot'] == 'r' else 'left'} foot"
+            if w.kind == "kick"
+            else f"walking {w.summary['distance_mm']:.0f} mm"
+        )
+        err_console.print(what, markup=False)
         say = lambda m: err_console.print(m, markup=False)  # noqa: E731
         play.play_pages(bus, pages, list(w.robot.motor_ids), torque_on, say=say, offer_anyway=False)
     except KeyboardInterrupt:
@@ -367,4 +384,105 @@ def tune_command(
         emit_json(summary)
 
 
-__all__ = ["tune_command", "walk_app", "walk_command"]
+@walk_app.command("kick")
+@handle_errors
+def kick_command(
+    foot: str = typer.Option(..., "--foot", help="The kicking foot: r or l."),
+    reach: float = typer.Option(45.0, "--reach", help="How far ahead of the stance foot the kick reaches (mm)."),
+    back: float = typer.Option(
+        25.0, "--back", help="How far behind the stance foot the foot is drawn back first (mm)."
+    ),
+    lift: float = typer.Option(20.0, "--lift", help="Kicking foot height (mm)."),
+    kick_time: float = typer.Option(0.3, "--kick-time", help="Time of the forward swing (s)."),
+    shift_time: float = typer.Option(
+        1.0, "--shift-time", help="Time to move the CoM over the stance foot, and back (s)."
+    ),
+    lift_time: float = typer.Option(0.5, "--lift-time", help="Time to lift the foot, and to set it down (s)."),
+    zmp_inset: float = typer.Option(
+        0.0, "--zmp-inset", help="ZMP this far from the stance sole's centre, toward the middle (mm)."
+    ),
+    pelvis_height: float = typer.Option(
+        _D.pelvis_height_mm, "--pelvis-height", help="Pelvis frame over the ground (mm)."
+    ),
+    hip_pitch: float = typer.Option(_D.hip_pitch_deg, "--hip-pitch", help="Torso lean forward at the hips (degrees)."),
+    ankle_pitch: float = typer.Option(
+        _D.ankle_pitch_deg, "--ankle-pitch", help="Ankle pitch trim (degrees on id 15, mirrored)."
+    ),
+    ankle_roll: float = typer.Option(0.0, "--ankle-roll", help="Ankle roll trim (degrees on id 17, mirrored)."),
+    separation: Optional[float] = typer.Option(None, "--separation", help="Feet apart (mm; default: the init pose's)."),
+    rate: float = typer.Option(100.0, "--rate", help="Samples per second."),
+    preview: float = typer.Option(1.0, "--preview", help="Preview horizon of the controller (s)."),
+    settle: float = typer.Option(1.0, "--settle", help="Hold after the foot is down and the CoM back (s)."),
+    tolerance: float = typer.Option(0.5, "--tolerance", help="-o .mtn: key-frame tolerance (degrees)."),
+    compliance: int = typer.Option(_LEG, "--compliance", help="-o .mtn / --port: the legs' compliance level 1…7."),
+    first_page: int = typer.Option(1, "--first-page", help="-o .mtn/.bin: the kick's pages start at this page."),
+    out: list[Path] = typer.Option(
+        [], "-o", "--out", help="kick.mtn (RoboPlus pages), kick.glb (animation), a .jsonl/.csv, or a folder (report)."
+    ),
+    fmt: Optional[str] = typer.Option(
+        None, "--format", help="stdout: jsonl (default), json, csv, or summary (default with -o)."
+    ),
+    port: Optional[str] = typer.Option(
+        None, "--port", "-P", help="Play the kick on the servos (serial port or sim://)."
+    ),
+    baud: int = opt.baud_option(),
+    torque_on: bool = typer.Option(False, "--torque-on", help="--port: turn the torque on where it is off."),
+    model: Optional[Path] = opt.ModelOpt,
+    limits: Optional[Path] = opt.LimitsOpt,
+    masses: Optional[Path] = opt.MassesOpt,
+) -> None:
+    """A balanced kick: the centre of mass moved over the stance foot by the walk's preview
+    control, the kicking foot lifted, drawn back, swung forward past the stance foot and set
+    down where it was, the whole-body CoM (the swinging leg included) kept over the stance sole;
+    every sample checked as a walk's is (limits, the AX-12A's speed, the ZMP inside the sole).
+    Outputs as walk's: RoboPlus pages, GLB, samples, a report folder; stdout: one JSON line a
+    sample, or the summary with -o.
+
+    Examples:
+
+      bioloidctl walk kick --foot r -o kick.mtn
+
+      bioloidctl walk kick --foot l --reach 50 --kick-time 0.4 -o kick-report/
+    """
+    from ..fileio import check_writable
+    from ..gait import kick as KK
+    from ..gait import report as rep
+
+    if fmt is not None and fmt not in FORMATS:
+        raise UsageError(f"unknown format {fmt!r}; use {', '.join(FORMATS)}", where="--format")
+    if not (math.isfinite(tolerance) and 0.05 <= tolerance <= 10):
+        raise UsageError(f"{tolerance} must be in [0.05, 10] degrees", where="--tolerance")
+    if not 1 <= compliance <= 7:
+        raise UsageError(f"{compliance} must be a compliance level 1…7", where="--compliance")
+    if not 1 <= first_page <= 255:
+        raise UsageError(f"{first_page} is not a page 1…255", where="--first-page")
+    params = KK.KickParams(
+        foot=foot,
+        reach_mm=reach,
+        back_mm=back,
+        lift_mm=lift,
+        kick_s=kick_time,
+        shift_s=shift_time,
+        lift_s=lift_time,
+        zmp_inset_mm=zmp_inset,
+        pelvis_height_mm=pelvis_height,
+        hip_pitch_deg=hip_pitch,
+        ankle_pitch_deg=ankle_pitch,
+        ankle_roll_deg=ankle_roll,
+        separation_mm=separation,
+        rate_hz=rate,
+        preview_s=preview,
+        settle_s=settle,
+    )
+    KK.check(params)
+    for o in out:  # every output named and writable before the kick is computed
+        _check_out(o)
+        check_writable(o, folder=o.suffix == "")
+    robot = opt.load_model(model, limits, masses)
+    w = KK.generate(robot, params)
+    summary = dict(w.summary)
+    files, mtn_summary = rep.write_outputs(w, out, tolerance, compliance, first_page)
+    _finish(w, summary, files, mtn_summary, fmt, out, port, baud, compliance, torque_on, tolerance)
+
+
+__all__ = ["kick_command", "tune_command", "walk_app", "walk_command"]

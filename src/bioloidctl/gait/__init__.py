@@ -1,7 +1,10 @@
 """Walking-pattern generation (pure numpy + scipy): a footstep plan → the ZMP reference → the
 centre of mass by cart-table preview control → swing feet → whole-body joint angles by the
-closed-form leg IK. :func:`~bioloidctl.gait.walk.generate` runs the whole pipeline."""
+closed-form leg IK. :func:`~bioloidctl.gait.walk.generate` runs the whole pipeline;
+:mod:`~bioloidctl.gait.kick` feeds a kick's timeline to the same whole-body stage
+(:func:`~bioloidctl.gait.walk.whole_body`); :mod:`~bioloidctl.gait.tune` searches the walk's knobs
+in simulation; :mod:`~bioloidctl.gait.report` writes the pages, animations, samples and reports."""
 
 from __future__ import annotations
 
-__all__ = ["footsteps", "preview", "swing", "walk"]
+__all__ = ["footsteps", "kick", "preview", "report", "swing", "tune", "walk"]

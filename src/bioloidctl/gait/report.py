@@ -15,9 +15,9 @@ import numpy as np
 from ..fileio import StagedDir, write_atomic
 from .walk import Walk
 
-#: the walk pages' compliance level for the leg servos (slope 2**3 = 8): the stiff position servo
-#: the plan assumes; the arms keep the factory level 5 (docs/walk.md)
-LEG_COMPLIANCE = 4  # the tuned walk's (gait.walk.TUNED_BY)
+#: the walk pages' compliance level for the leg servos (4: slope 2**4 = 16), the one the tuning
+#: run of the defaults chose (gait.walk.TUNED_BY); the arms keep the factory level 5 (docs/walk.md)
+LEG_COMPLIANCE = 4
 ARM_COMPLIANCE = 5
 
 
@@ -26,7 +26,7 @@ def pages_of(w: Walk, tol_deg: float = 0.5, leg_compliance: int = LEG_COMPLIANCE
     from ..motion import keyframes
 
     p = w.params
-    name = f"walk {p.steps}x{p.step_length_mm:g}mm"
+    name = f"kick {w.plan.steps[0].side}" if w.kind == "kick" else f"walk {p.steps}x{p.step_length_mm:g}mm"
     pages, info = keyframes.to_pages(w.t_s, w.q_deg, w.robot.motor_ids, name, tol_deg)
     comp = [ARM_COMPLIANCE] * 26
     for i in range(7, 19):
@@ -66,7 +66,7 @@ def write_glb(w: Walk, path: str | os.PathLike[str], fps: float = 30.0) -> None:
     step = max(1, round(w.params.rate_hz / fps))
     k = np.arange(0, len(w.t_s), step)
     scene = C.compose(w.robot, tree, w.q_deg[0], markers=set())
-    anim = joint_animation(scene, tree, "walk", w.t_s[k], w.q_deg[k])
+    anim = joint_animation(scene, tree, w.kind, w.t_s[k], w.q_deg[k])
     T_world_pelvis = tree.world_poses(["pelvis"], np.zeros(len(w.robot.motor_ids)))["pelvis"]
     T_g_world = w.T_ground_pelvis[k] @ np.linalg.inv(T_world_pelvis)
     gltf.write(scene, path, [with_root_motion(anim, scene, T_g_world)])
@@ -74,18 +74,19 @@ def write_glb(w: Walk, path: str | os.PathLike[str], fps: float = 30.0) -> None:
 
 def write_report(w: Walk, out_dir: str | os.PathLike[str], tol_deg: float = 0.5) -> list[str]:
     """``report.json``, ``report.md``, ``zmp.png`` (top view), ``timeline.png``, ``walk.jsonl``,
-    ``walk.mtn`` and ``walk.glb`` in ``out_dir``."""
+    ``walk.mtn`` and ``walk.glb`` in ``out_dir`` (``kick.*`` for a kick)."""
     final = Path(out_dir)
+    k = w.kind
     with StagedDir(final) as d:  # every file of the report appears together, or none does
-        info = write_mtn(w, d / "walk.mtn", tol_deg)
+        info = write_mtn(w, d / f"{k}.mtn", tol_deg)
         summary = {**w.summary, "mtn": info}
-        write_atomic(d / "walk.jsonl", "".join(json.dumps(r) + "\n" for r in w.records()).encode())
-        write_glb(w, d / "walk.glb")
+        write_atomic(d / f"{k}.jsonl", "".join(json.dumps(r) + "\n" for r in w.records()).encode())
+        write_glb(w, d / f"{k}.glb")
         _top_view(w, d / "zmp.png")
         _timeline(w, d / "timeline.png")
         write_atomic(d / "report.json", (json.dumps(summary, indent=1) + "\n").encode())
-        write_atomic(d / "report.md", _markdown(w, summary).encode())
-    names = ("report.json", "report.md", "zmp.png", "timeline.png", "walk.jsonl", "walk.mtn", "walk.glb")
+        write_atomic(d / "report.md", (_kick_markdown if k == "kick" else _markdown)(w, summary).encode())
+    names = ("report.json", "report.md", "zmp.png", "timeline.png", f"{k}.jsonl", f"{k}.mtn", f"{k}.glb")
     return [str(final / n) for n in names]
 
 
@@ -117,6 +118,32 @@ def _markdown(w: Walk, s: dict[str, Any]) -> str:
         f"{p.turn_deg:g}°), period {p.period_s:g} s, double support {p.double_support:g}, foot lift "
         f"{p.foot_lift_mm:g} mm, pelvis {p.pelvis_height_mm:g} mm, hip pitch {p.hip_pitch_deg:g}°, "
         f"{p.rate_hz:g} Hz.\n\n"
+    )
+    body = "| | |\n|---|---|\n" + "".join(f"| {a} | {b} |\n" for a, b in rows)
+    return head + body + "\n![ZMP and CoM over the feet](zmp.png)\n\n![Timeline](timeline.png)\n"
+
+
+def _kick_markdown(w: Walk, s: dict[str, Any]) -> str:
+    rows = [
+        ("kicking foot", "right" if s["foot"] == "r" else "left"),
+        ("reach ahead of the stance foot / drawn back", f"{s['reach_mm']:.1f} / {s['back_mm']:.1f} mm"),
+        ("foot lift", f"{s['lift_mm']:.1f} mm"),
+        ("kick (forward swing)", f"{s['kick_s']:g} s, the foot at up to {s['swing_speed_mm_s']:.0f} mm/s"),
+        ("on one foot", f"{s['single_support_s']:.2f} s"),
+        ("CoM from the stance sole's centre (on one foot, largest)", f"{s['com_from_stance_mm']:.1f} mm"),
+        ("smallest ZMP margin to the support polygon", f"{s['zmp_min_margin_mm']:.1f} mm"),
+        ("largest ZMP error (whole body)", f"{s['zmp_max_error_mm']:.2f} mm"),
+        ("fastest joint", f"id {s['max_joint_speed_id']}: {s['max_joint_speed_deg_s']:.0f} °/s (AX-12A: 354 °/s)"),
+        ("duration", f"{s['duration_s']:.2f} s"),
+        (
+            "pages: key frames, replay error",
+            f"{s['mtn']['pages']}: {s['mtn']['keyframes']}, {s['mtn']['max_error_deg']:.2f}°",
+        ),
+    ]
+    p = w.params
+    head = (
+        f"# Kick report\n\nPelvis {p.pelvis_height_mm:g} mm, hip pitch {p.hip_pitch_deg:g}°, ankle pitch trim "
+        f"{p.ankle_pitch_deg:g}°, {p.rate_hz:g} Hz.\n\n"
     )
     body = "| | |\n|---|---|\n" + "".join(f"| {a} | {b} |\n" for a, b in rows)
     return head + body + "\n![ZMP and CoM over the feet](zmp.png)\n\n![Timeline](timeline.png)\n"

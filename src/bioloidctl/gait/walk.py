@@ -160,6 +160,10 @@ class Walk:
     polygons: list[np.ndarray]
     controller: PreviewController
     summary: dict[str, Any] = field(default_factory=dict)
+    #: ``"walk"`` or ``"kick"`` (:mod:`bioloidctl.gait.kick`): the pages' name and the report's rows
+    kind: str = "walk"
+    #: the cart-table model's own ZMP ``(K, 2)`` (the preview controller's), beside the whole body's
+    zmp_model: np.ndarray | None = None
 
     def records(self, digits: int = 4):
         """One JSON-ready record per sample (the ``walk --format jsonl`` contract keys)."""
@@ -218,7 +222,9 @@ def _inv(T: np.ndarray) -> np.ndarray:
     return out
 
 
-def _where(t: float, step: int) -> str:
+def _where(t: float, step: int, labels: tuple[str, ...] | None = None) -> str:
+    if labels is not None:  # a timeline of named phases (a kick's)
+        return f"{labels[step]} (t = {t:.2f} s)"
     return f"step {step} (t = {t:.2f} s)" if step else f"the start (t = {t:.2f} s)"
 
 
@@ -230,6 +236,15 @@ class _Timeline:
     zmp_ref: np.ndarray  # (K, 2)
     support: np.ndarray
     step: np.ndarray
+    #: the name of each ``step`` value (a kick's phases), ``None``: footfalls numbered from 1
+    labels: tuple[str, ...] | None = None
+    #: what the errors name: the knobs that set the feet, the fix for a joint too fast, for a ZMP off the feet
+    knobs: str = ""
+    slower: str = "lengthen --period"
+    smaller: str = "lengthen --period or shorten the step"
+
+    def where(self, k: int) -> str:
+        return _where(float(self.t[k]), int(self.step[k]), self.labels)
 
 
 def timeline(plan: fsmod.Plan, p: WalkParams) -> _Timeline:
@@ -289,7 +304,8 @@ def timeline(plan: fsmod.Plan, p: WalkParams) -> _Timeline:
             sel = (t >= t1) & (t < t1 + T)
             zmp[sel] = zs + smoothstep((t[sel] - t1) / T)[:, None] * (mid - zs)
             zmp[t >= t1 + T] = mid
-    return _Timeline(t, feet, zmp, support, step)
+    knobs = f"step {p.step_length_mm:g} mm, lift {p.foot_lift_mm:g} mm"
+    return _Timeline(t, feet, zmp, support, step, knobs=knobs)
 
 
 # -- the whole body ------------------------------------------------------------------------------
@@ -347,10 +363,7 @@ class _Body:
                     if reach > 0
                     else f"no solution of the {'right' if s == 'r' else 'left'} leg within the joint limits"
                 )
-                raise WalkError(
-                    f"{_where(tl.t[k], int(tl.step[k]))}: {why} (pelvis height {p.pelvis_height_mm:g} mm,"
-                    f" step {p.step_length_mm:g} mm, lift {p.foot_lift_mm:g} mm)"
-                )
+                raise WalkError(f"{tl.where(k)}: {why} (pelvis height {p.pelvis_height_mm:g} mm, {tl.knobs})")
             q[:, cols] = sol
         if p.arm_swing:
             for side, other in (("r", "l"), ("l", "r")):
@@ -385,6 +398,16 @@ def generate(robot: Robot, p: WalkParams, moves=None) -> Walk:
     else:
         plan = fsmod.plan(p.steps, p.step_length_mm, p.lateral_mm, p.turn_deg, sep, p.lead)
     tl = timeline(plan, p)
+    w = whole_body(body, p, plan, tl)
+    w.summary = _summary(w, w.zmp_model)
+    return w
+
+
+def whole_body(body: _Body, p: WalkParams, plan: fsmod.Plan, tl: _Timeline, kind: str = "walk") -> Walk:
+    """The whole body along a timeline: the CoM by preview control of its ZMP reference, the pelvis
+    moved until the mass model's CoM follows it, the legs by IK, every sample checked (joint
+    limits, IK branch, the AX-12A's speed, the ZMP inside the support polygon) → the
+    :class:`Walk` without its summary."""
     K = len(tl.t)
     feet_T = {s: _poses(f[:, 0], f[:, 1], f[:, 2], _rz(f[:, 3]) @ R_ALIGN) for s, f in tl.feet.items()}
     yr, yl = tl.feet["r"][:, 3], tl.feet["l"][:, 3]
@@ -425,16 +448,13 @@ def generate(robot: Robot, p: WalkParams, moves=None) -> Walk:
     bad = np.nonzero(margin < 0)[0]
     if len(bad):
         k = int(bad[0])
-        raise WalkError(
-            f"{_where(tl.t[k], int(tl.step[k]))}: the ZMP leaves the support polygon by {-margin[k]:.1f} mm"
-            " (lengthen --period or shorten the step)"
-        )
+        raise WalkError(f"{tl.where(k)}: the ZMP leaves the support polygon by {-margin[k]:.1f} mm ({tl.smaller})")
     polys = [corners[k][mask[k]] for k in range(K)]
     pry = np.stack([np.full(K, p.hip_pitch_deg), np.full(K, p.torso_roll_deg), np.degrees(yaw)], axis=1)
-    w = Walk(
+    return Walk(
         p,
         plan,
-        robot,
+        body.robot,
         tl.t,
         q,
         T_g_pel,
@@ -449,9 +469,9 @@ def generate(robot: Robot, p: WalkParams, moves=None) -> Walk:
         margin,
         polys,
         ctl,
+        kind=kind,
+        zmp_model=zmp_model,
     )
-    w.summary = _summary(w, zmp_model)
-    return w
 
 
 def _corners(body: _Body, feet: dict[str, np.ndarray]) -> np.ndarray:
@@ -506,20 +526,18 @@ def _check_angles(body: _Body, q: np.ndarray, tl: _Timeline, p: WalkParams) -> N
         k, j = map(int, np.argwhere(low | high)[0])
         edge = lim[j, 0] if low[k, j] else lim[j, 1]
         raise WalkError(
-            f"{_where(tl.t[k], int(tl.step[k]))}: id {ids[j]} at {q[k, j]:.2f}° is beyond its limit {edge:g}°"
-            f" by {abs(q[k, j] - edge):.2f}°"
+            f"{tl.where(k)}: id {ids[j]} at {q[k, j]:.2f}° is beyond its limit {edge:g}° by {abs(q[k, j] - edge):.2f}°"
         )
     dq = np.abs(np.diff(q, axis=0))
     if (dq > BRANCH_JUMP_DEG).any():
         k, j = map(int, np.argwhere(dq > BRANCH_JUMP_DEG)[0])
-        where = _where(tl.t[k + 1], int(tl.step[k + 1]))
-        raise WalkError(f"{where}: id {ids[j]} jumps {dq[k, j]:.1f}° (an IK branch switch)")
+        raise WalkError(f"{tl.where(k + 1)}: id {ids[j]} jumps {dq[k, j]:.1f}° (an IK branch switch)")
     speed = dq * p.rate_hz
     if (speed > MAX_SPEED_DEG_S).any():
         k, j = map(int, np.argwhere(speed > MAX_SPEED_DEG_S)[0])
         raise WalkError(
-            f"{_where(tl.t[k + 1], int(tl.step[k + 1]))}: id {ids[j]} needs {speed[k, j]:.1f}°/s, "
-            f"{speed[k, j] - MAX_SPEED_DEG_S:.1f}°/s beyond the AX-12A's {MAX_SPEED_DEG_S:.0f}°/s (lengthen --period)"
+            f"{tl.where(k + 1)}: id {ids[j]} needs {speed[k, j]:.1f}°/s, "
+            f"{speed[k, j] - MAX_SPEED_DEG_S:.1f}°/s beyond the AX-12A's {MAX_SPEED_DEG_S:.0f}°/s ({tl.slower})"
         )
 
 
@@ -564,4 +582,4 @@ def _summary(w: Walk, zmp_model: np.ndarray) -> dict[str, Any]:
     }
 
 
-__all__ = ["MAX_SPEED_DEG_S", "Walk", "WalkError", "WalkParams", "generate", "timeline"]
+__all__ = ["MAX_SPEED_DEG_S", "Walk", "WalkError", "WalkParams", "generate", "timeline", "whole_body"]
