@@ -63,7 +63,7 @@ def test_the_simulation_table_is_what_sim_finds():
     table = sim_table()
     m = mtn.load(f)
     assert sorted(table) == [p.number for p in m.pages if p.steps and p.name.strip()]
-    sample = [1, 27, 28, 31, 32, 44, 56, 19]
+    sample = [1, 8, 27, 28, 31, 32, 44, 56, 19]
     args = [a for p in sample for a in ("--page", str(p))]
     r = run("sim", "motion", str(f), *args, "--loops", "3", "--format", "jsonl")
     assert r.code == 0, r.err

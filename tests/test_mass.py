@@ -362,7 +362,7 @@ def test_urdf_has_inertials_and_collisions(urdf_path):
         assert all(float(i.get(k)) > 0 for k in ("ixx", "iyy", "izz"))
     sole = links["r_ankle_lateral_link"].find("collision")
     size = [float(v) for v in sole.find("geometry/box").get("size").split()]
-    assert sole.get("name").endswith("_sole") and sorted(size) == pytest.approx([0.006, 0.056, 0.093])
+    assert sole.get("name").endswith("_sole") and sorted(size) == pytest.approx([0.006, 0.060, 0.100])  # the foot plate
 
 
 def test_urdf_loads_in_mujoco(urdf_path):

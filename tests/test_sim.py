@@ -70,7 +70,7 @@ def test_mjcf_has_what_the_issue_lists(exported, robot):
     assert {m.geom(i).name for i in range(m.ngeom)} >= {"floor", "r_foot_sole", "l_foot_sole"}
     sole = m.geom("r_foot_sole")
     assert sole.type[0] == mujoco.mjtGeom.mjGEOM_BOX
-    np.testing.assert_allclose(sorted(2000 * sole.size), [6, 56, 93], atol=1e-6)
+    np.testing.assert_allclose(sorted(2000 * sole.size), [6, 60, 100], atol=1e-6)  # the kit's foot plate
     assert m.key("init") is not None
 
 
@@ -434,6 +434,38 @@ def test_the_official_get_ups_come_up(cli):
     reps = [json.loads(x) for x in r.out.splitlines()]
     assert [(x["page"], x["start"], x["from"]) for x in reps] == [(27, "prone", "page 31"), (28, "supine", "page 31")]
     assert all(x["upright_at_end"] for x in reps), [(x["page"], x["pelvis_height_mm"]) for x in reps]
+
+
+def test_push_up_goes_down_and_comes_up(cli):
+    """Push up (8 → 9 → 10) goes down onto the hands, does its push-ups and comes up on its feet:
+    down, not fallen, upright at the end (#25). With the report's 93 × 56 mm soles instead of the
+    kit's 100 × 60 mm foot plate it tips over its toes where page 10 squats."""
+    r = cli("sim", "motion", str(data_file(OFFICIAL)), "--page", "8", "--format", "jsonl")
+    assert r.code == 0, r.err
+    rep = json.loads(r.out)
+    assert rep["pages"] == [8, 9, 10] and rep["start"] == "stand"
+    assert rep["down_at_s"] is not None and 3 < rep["down_at_s"] < 6, rep["down_at_s"]
+    assert rep["fell"] is False and rep["fell_at_s"] is None and rep["upright_at_end"] is True
+    assert abs(rep["turn_deg"]) < 20 and np.hypot(*rep["travel_mm"]) < 60, rep["travel_mm"]
+
+
+def test_the_sole_is_the_kits_foot_plate(robot):
+    """The MJCF's sole boxes are the FP04-F12 plate (100 × 60 mm about the ankle's vertical) with
+    its outline as sites; the balance analysis keeps the report's corners (93 × 56 mm)."""
+    pytest.importorskip("mujoco", reason="the sim extra (mujoco) is not installed")
+    from bioloidctl import sim
+
+    sm = sim.build(robot)
+    m = sm.model
+    for f, g in zip(sm.feet, sm.sole_geoms):
+        half = np.sort(m.geom_size[g] * 1e3)
+        assert np.allclose(half, [3.0, 30.0, 50.0]), half
+        outline = np.array([m.site_pos[m.site(f"{f}_sole{k}").id] for k in range(1, 5)]) * 1e3
+        report = np.array([m.site_pos[m.site(f"{f}_p{k}").id] for k in range(1, 5)]) * 1e3
+        span = np.ptp(outline, axis=0)
+        assert np.allclose(np.sort(span), [0.0, 60.0, 100.0], atol=1e-6), span
+        assert np.allclose(np.sort(np.ptp(report, axis=0)), [0.0, 56.0, 93.0], atol=1e-6)
+    assert list(sm.corner_sites.reshape(-1)) == [m.site(f"{f}_sole{k}").id for f in sm.feet for k in range(1, 5)]
 
 
 def test_sim_reports_self_collision_of_a_page(cli, tmp_path, robot):

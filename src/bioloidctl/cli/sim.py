@@ -103,6 +103,17 @@ def pose_cmd(
     _emit([res.report], fmt or ("table" if _terminal() else "json"), False)
 
 
+def _up(r: dict) -> str:
+    """A report's result when it did not fall: ``stands``, or when it went down onto the floor
+    and came up again (Push up, a get-up started standing), when it went down."""
+    from ..records.plain import number
+
+    down = r.get("down_at_s")
+    if down is None or r.get("start", "stand") != "stand":
+        return "stands"
+    return f"down at {number(down, 2)}, comes up"
+
+
 def _linked_from(m) -> dict[int, list[int]]:
     """``{page: [pages whose next or exit link goes there]}`` (other pages only)."""
     out: dict[int, list[int]] = {}
@@ -309,7 +320,7 @@ def _emit(reports: list[dict[str, Any]], fmt: str, many: bool) -> None:
                 [
                     *head,
                     r.get("start", ""),
-                    ("fell at " + fa) if r["fell"] else "stands",
+                    ("fell at " + fa) if r["fell"] else _up(r),
                     number(r["max_tilt_deg"]),
                     f"{number(tx, 0)}, {number(ty, 0)}",
                     number(r["turn_deg"], 0),

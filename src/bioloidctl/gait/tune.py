@@ -154,7 +154,7 @@ def evaluate(
     over = [int(i) for i, v in zip(res.motor_ids, rms) if v > CONTINUOUS_NM]
     rec.update(
         ok=True,
-        stood=not rep["fell"],
+        stood=not rep["fell"] and rep.get("down_at_s") is None,
         planned=round(planned, 2),
         reached=round(reached, 2),
         reach=round(reached / planned, 4) if planned else None,
@@ -169,7 +169,7 @@ def evaluate(
         max_joint_speed_deg_s=round(float(w.summary["max_joint_speed_deg_s"]), 1),
     )
     rec["turn_deg_s" if axis == "turn" else "speed_mm_s"] = round(sign * reached / played, 2)
-    stood = [not rep["fell"]]
+    stood = [rec["stood"]]
     if randomize:
         rz = jobs.randomized(robot, job, randomize, seed, 0.0, True, mapper)
         rec["randomized"] = rz

@@ -102,13 +102,18 @@ def _standing_link_poses(robot: Robot, tree: TreeKinematics, links: list[massmod
     return {ln.head: G @ P[ln.head] for ln in links}
 
 
+def is_premium_a(robot: Robot, link_names: set[str]) -> bool:
+    """Whether a model is the Premium type A whose parts :data:`PREMIUM_A` describes: its name
+    and every link named there (both sides)."""
+    return robot.name.startswith("Premium") and set(PREMIUM_A) | {_mirror(n) for n in PREMIUM_A} <= link_names
+
+
 def capsules(robot: Robot, tree: TreeKinematics) -> tuple[Capsule, ...]:
     """Every link's capsules (see the module's notes)."""
     links = massmod.links(robot)
     names = {ln.name for ln in links}
     out: list[Capsule] = []
-    premium = robot.name.startswith("Premium") and set(PREMIUM_A) | {_mirror(n) for n in PREMIUM_A} <= names
-    if premium:
+    if is_premium_a(robot, names):
         T = _standing_link_poses(robot, tree, links)
         for ln in links:
             key, flip = (ln.name, 1.0) if ln.name in PREMIUM_A else ("r_" + ln.name[2:], -1.0)

@@ -234,6 +234,8 @@ def dumps(
                 for k, (tp, th) in enumerate(_quadrants(ph.box_center_mm, ph.box_size_mm), 1):
                     where = f'pos="{_vec(tp * MM)}" size="{_vec(th * MM)}"'
                     lines.append(f'{ind}  <site name="{ph.foot}_touch{k}" type="box" {where}/>')
+                for k, c in enumerate(ph.sole_corners_mm, 1):  # the sole's outline on the floor
+                    lines.append(f'{ind}  <site name="{ph.foot}_sole{k}" pos="{_vec(c * MM)}"/>')
         if ln.parent is None:
             lines.append(f"{ind}  <site name={quoteattr(ln.name)}/>")
             lines.append(f'{ind}  <site name="imu"/>')

@@ -7,7 +7,9 @@ inertia tensor and collision boxes, from the model's mass table (``docs/mass.md`
 * Collision: one box per link, the box of its skeleton (joint origins and named frames) grown by
   :data:`PAD_MM`, each side at least :data:`MIN_SIDE_MM` (about an AX-12A). A link that carries
   a sole (frames ``<side>_foot_p1…p4``) gets the sole instead: the rectangle of its four corners,
-  :data:`SOLE_MM` thick, on the sole plane.
+  :data:`SOLE_MM` thick, on the sole plane. The built-in Premium type A's soles are the kit's foot
+  plate instead (:data:`PREMIUM_A_PLATE_MM`, the part's own outline): the report's corners, which
+  the support polygon of the balance analysis keeps, lie a few millimetres inside its edge.
 """
 
 from __future__ import annotations
@@ -22,6 +24,14 @@ from ..model.robot import Robot
 PAD_MM = 12.0
 MIN_SIDE_MM = 32.0
 SOLE_MM = 6.0
+#: The Premium type A's foot plate (ROBOTIS FP04-F12), length × width mm, centred on the sole
+#: frame's origin (the ankle's vertical): its CAD mesh in the independent URDF
+#: (``../shared/data/urdf/bioloid_ros2_typea``, ``FP04-F12``: 100 × 60 × 8.5 mm) and that URDF's
+#: foot box (101 × 61 mm, centred on the ankle). The report's corners (a 93 × 56 mm rectangle,
+#: 45 mm ahead of the ankle and 48 mm behind, ``docs/conventions.md``) lie 2–5 mm inside it. The
+#: floor touches the plate: with the report's rectangle, Push up (page 8 of the official file)
+#: tips over its toes where the real robot squats on its feet (``docs/simulation.md``).
+PREMIUM_A_PLATE_MM = (100.0, 60.0)
 
 
 @dataclass(frozen=True)
@@ -39,9 +49,12 @@ class LinkPhysics:
     box_size_mm: np.ndarray
     sole: bool
     foot: str | None = None  # the sole's frame (``<side>_foot``) when ``sole``
+    #: the sole's four corners on the sole plane ``(4, 3)`` (the floor's contact outline) when ``sole``
+    sole_corners_mm: np.ndarray | None = None
 
 
-def _sole_box(flat: list, link: massmod.Link) -> tuple[np.ndarray, np.ndarray, str] | None:
+def _sole_box(flat: list, link: massmod.Link, plate_mm=None):
+    """``(centre, size, foot, corners)`` of a link's sole box, or ``None``."""
     frames = {}
     for i, T in zip(link.parts, link.T_head_part):
         for f in flat[i][0].frames:
@@ -50,30 +63,46 @@ def _sole_box(flat: list, link: massmod.Link) -> tuple[np.ndarray, np.ndarray, s
         if name.endswith("_foot"):
             corners = [frames.get(f"{name}_p{k}") for k in range(1, 5)]
             if all(c is not None for c in corners):
-                up = frames[name][:3, 1]  # the sole frame's +y is up from the sole
+                F = frames[name]
+                up = F[:3, 1]  # the sole frame's +y is up from the sole
                 pts = np.array([c[:3, 3] for c in corners])
-                pts = np.vstack([pts, pts + SOLE_MM * up])
-                lo, hi = pts.min(axis=0), pts.max(axis=0)
-                return (lo + hi) / 2, hi - lo, name
+                if plate_mm is not None:  # the plate's outline about the sole frame's origin
+                    L, W = plate_mm
+                    pts = np.array(
+                        [F[:3, 3] + a * L / 2 * F[:3, 2] + b * W / 2 * F[:3, 0] for a in (1, -1) for b in (1, -1)]
+                    )
+                box = np.vstack([pts, pts + SOLE_MM * up])
+                lo, hi = box.min(axis=0), box.max(axis=0)
+                return (lo + hi) / 2, hi - lo, name, pts
     return None
+
+
+def _premium_a(robot: Robot, links: list[massmod.Link]) -> bool:
+    """Whether ``robot`` is the Premium type A (as :func:`bioloidctl.kinematics.collide.capsules`
+    tells it: its name and its links)."""
+    from ..kinematics import collide
+
+    return collide.is_premium_a(robot, {ln.name for ln in links})
 
 
 def link_physics(robot: Robot) -> dict[int, LinkPhysics]:
     """``{head part index: LinkPhysics}`` for every link with a mass."""
     flat = massmod.flat_parts(robot)
     out = {}
-    for ln in massmod.links(robot):
+    lns = massmod.links(robot)
+    plate = PREMIUM_A_PLATE_MM if _premium_a(robot, lns) else None
+    for ln in lns:
         m, c = massmod.link_mass(robot, ln, flat)
         if c is None:
             continue
-        sole = _sole_box(flat, ln)
-        foot = None
+        sole = _sole_box(flat, ln, plate)
+        foot = corners = None
         if sole is not None:
-            center, size, foot = sole
+            center, size, foot, corners = sole
         else:
             lo, hi = ln.points.min(axis=0) - PAD_MM, ln.points.max(axis=0) + PAD_MM
             center, size = (lo + hi) / 2, np.maximum(hi - lo, MIN_SIDE_MM)
         a, b, d = size
         inertia = m / 12.0 * np.diag([b * b + d * d, a * a + d * d, a * a + b * b])
-        out[ln.head] = LinkPhysics(ln.name, ln.head, m, c, inertia, center, size, sole is not None, foot)
+        out[ln.head] = LinkPhysics(ln.name, ln.head, m, c, inertia, center, size, sole is not None, foot, corners)
     return out

@@ -26,7 +26,8 @@ PENETRATION_MM = 3.0
 class SimModel:
     """``robot`` compiled for MuJoCo. Attributes: ``model`` (``MjModel``), ``robot``, ``tree``;
     per motor (model order) ``qadr``, ``dadr`` (qpos/qvel addresses) and ``act`` (actuator
-    index); ``feet`` (sole frame names), their ``sole_geoms`` and ``corner_sites`` (4 per foot);
+    index); ``feet`` (sole frame names), their ``sole_geoms`` and ``corner_sites`` (4 per foot: the sole
+    box's outline, sites ``<foot>_sole1…4``, else the corner frames ``<foot>_p1…p4``);
     ``floor`` (geom id), ``torso`` (root body id), ``up_local`` and ``front_local`` (the vertical
     and forward of the init pose in the torso frame), ``pelvis_site``, ``stand_height_mm`` (the
     pelvis over the floor at the init pose)."""
@@ -55,8 +56,10 @@ class SimModel:
         self.feet = feet_of(self.tree)
         self.sole_geoms = np.array([m.geom(f"{f}_sole").id for f in self.feet])
         self.foot_sites = np.array([m.site(f).id for f in self.feet])
-        self.corner_sites = np.array([[m.site(f"{f}_p{k}").id for k in range(1, 5)] for f in self.feet])
         site_names = {m.site(i).name for i in range(m.nsite)}
+        # the support polygon of the measured ZMP: the sole boxes' outline (what touches the floor)
+        corner = "{f}_sole{k}" if all(f"{f}_sole1" in site_names for f in self.feet) else "{f}_p{k}"
+        self.corner_sites = np.array([[m.site(corner.format(f=f, k=k)).id for k in range(1, 5)] for f in self.feet])
         self.pelvis_site = m.site("pelvis" if "pelvis" in site_names else m.site(0).name).id
         d = mj.MjData(m)
         d.qpos[:] = self.qpos(posemod.named_pose(robot, "init"))

@@ -7,8 +7,11 @@ contacts, the centre of pressure of the floor's contact forces (the ZMP measured
 plate would) and its margin to the support polygon, and each servo's torque.
 
 Definitions (``docs/simulation.md``): *tilt* is the angle between the torso's vertical of the init
-pose and the world's vertical; the robot *fell* when the tilt exceeds :data:`FALL_TILT_DEG` after
-it was upright (a start lying down that never gets up also counts as fallen); *foot slip* is the
+pose and the world's vertical; the robot is *down* when the tilt exceeds :data:`FALL_TILT_DEG` with the pelvis below
+:data:`DOWN_HEIGHT` of its standing height, and it *fell* when it went down after it was upright
+and is not upright at the end (a start lying down that never gets up also counts as fallen; a
+page that goes down onto the floor and comes up again, as Push up does, has not fallen:
+``down_at_s`` says when it went down); *foot slip* is the
 largest horizontal drift of a foot from where it touched down, while it stays down; a servo's
 torque is the motor's (the actuator's push less the back-EMF damping), averaged over
 :data:`TORQUE_WINDOW_S` as a servo's current sense would, and it is an *overload* beyond the
@@ -345,8 +348,12 @@ def summarise(
             fell_at = float(t[k])
             break
     up_at_end = bool(res.tilt_deg[-1] < UPRIGHT_TILT_DEG and not down[-1])
-    fell = fell_at is not None or bool(down[-1])
-    if fell and fell_at is None:
+    # down on the floor and up again by the end (a push-up, a get-up that falls and rises) is not a fall
+    down_at = fell_at
+    fell = (fell_at is not None or bool(down[-1])) and not up_at_end
+    if not fell:
+        fell_at = None
+    elif fell_at is None:
         fell_at = 0.0
     zm = res.zmp_margin_mm
     max_tau = np.abs(res.torque_nm).max(axis=0)
@@ -354,6 +361,7 @@ def summarise(
     return {
         "fell": bool(fell),
         "fell_at_s": fell_at,
+        "down_at_s": down_at,
         "upright_at_end": up_at_end,
         "start": start,
         "max_tilt_deg": float(res.tilt_deg.max()),
