@@ -221,9 +221,13 @@ def test_an_interrupt_while_importing_is_one_line_and_130():
         p.send_signal(signal.SIGINT)
         out, err = p.communicate(timeout=60)
         assert "Traceback" not in err, err
-        # 130 with "interrupted"; 2: it got as far as refusing -o /dev/null; −2: the signal came
-        # before the interpreter had set up its handler, or after it had put it back on the way out
-        # (the OS default) — then nothing written, or the refusal already said
+        # 130 with "interrupted"; 1: it got as far as refusing -o /dev/null (an output it cannot
+        # write) before the signal; −2: the signal came before the interpreter had set up its
+        # handler, or after it had put it back on the way out (the OS default) — then nothing
+        # written, or the refusal already said
         refused = "exists and is not a folder" in err
-        assert p.returncode in (130, 2) or (p.returncode == -2 and (err == "" or refused)), (p.returncode, err)
+        assert p.returncode == 130 or (p.returncode in (1, -2) and refused) or (p.returncode == -2 and err == ""), (
+            p.returncode,
+            err,
+        )
         assert len(err.strip().splitlines()) <= 1 and out == ""

@@ -52,6 +52,43 @@ def test_staged_dir_leaves_nothing_on_error(tmp_path):
     assert [p.name for p in tmp_path.iterdir()] == ["report"]
 
 
+def test_a_ctrl_c_while_a_staged_folder_moves_into_place_lands_after_it_is_whole(tmp_path, monkeypatch):
+    """The commit of a report folder (renames) holds SIGINT back: an interrupt raised by the
+    renames themselves arrives as KeyboardInterrupt only once the folder is whole, and the folder
+    has a folder's usual mode (not mkdtemp's 0700)."""
+    import os
+    import signal
+
+    real = os.replace
+    fired = []
+
+    def replace_and_interrupt(a, b):
+        real(a, b)
+        if not fired:
+            fired.append(b)
+            os.kill(os.getpid(), signal.SIGINT)  # as a user's Ctrl-C in the middle of the commit
+
+    for existing in (False, True):
+        out = tmp_path / f"report{int(existing)}"
+        if existing:
+            out.mkdir()
+            (out / "keep.txt").write_text("mine")
+        fired.clear()
+        monkeypatch.setattr(fileio.os, "replace", replace_and_interrupt)
+        with pytest.raises(KeyboardInterrupt):
+            with fileio.StagedDir(out) as d:
+                for name in ("a.json", "b.png", "c.md"):
+                    (d / name).write_text(name)
+        monkeypatch.setattr(fileio.os, "replace", real)
+        assert fired, "the commit renamed nothing"
+        want = ["a.json", "b.png", "c.md"] + (["keep.txt"] if existing else [])
+        assert sorted(p.name for p in out.iterdir()) == want
+        assert not [p for p in tmp_path.iterdir() if p.name.startswith(".")]
+    umask = os.umask(0)
+    os.umask(umask)
+    assert (tmp_path / "report0").stat().st_mode & 0o777 == 0o777 & ~umask
+
+
 @pytest.mark.parametrize(
     "args",
     [

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import contextlib
 import os
 import tempfile
 from pathlib import Path
@@ -75,10 +76,11 @@ def write_many(items: list[tuple[str | os.PathLike[str], bytes]]) -> None:
             umask = os.umask(0)
             os.umask(umask)
             os.chmod(tmp, 0o666 & ~umask)
-        for p, tmp in zip(paths, list(temps)):
-            p.parent.mkdir(parents=True, exist_ok=True)
-            os.replace(tmp, p)
-            temps.remove(tmp)
+        with _interrupts_deferred():  # all renamed, or (an error) none: a Ctrl-C lands after
+            for p, tmp in zip(paths, list(temps)):
+                p.parent.mkdir(parents=True, exist_ok=True)
+                os.replace(tmp, p)
+                temps.remove(tmp)
     except BaseException:
         for tmp in temps:
             try:
@@ -115,15 +117,44 @@ class StagedDir:
 
         try:
             if exc_type is None:
-                self.target.mkdir(parents=True, exist_ok=True)
-                for f in sorted(self.stage.rglob("*")):
-                    if f.is_file():
-                        dest = self.target / f.relative_to(self.stage)
-                        _check_target(dest)
-                        dest.parent.mkdir(parents=True, exist_ok=True)
-                        os.replace(f, dest)
+                with _interrupts_deferred():  # a Ctrl-C now lands after the folder is whole
+                    if not self.target.exists():
+                        umask = os.umask(0)
+                        os.umask(umask)
+                        os.chmod(self.stage, 0o777 & ~umask)  # mkdtemp's 0700 → a folder's usual mode
+                        os.replace(self.stage, self.target)  # one rename: the folder appears whole
+                        return
+                    for f in sorted(self.stage.rglob("*")):
+                        if f.is_file():
+                            dest = self.target / f.relative_to(self.stage)
+                            _check_target(dest)
+                            dest.parent.mkdir(parents=True, exist_ok=True)
+                            os.replace(f, dest)
         finally:
             shutil.rmtree(self.stage, ignore_errors=True)
+
+
+@contextlib.contextmanager
+def _interrupts_deferred():
+    """A Ctrl-C (SIGINT) while inside is held back and raised as the usual ``KeyboardInterrupt``
+    on leaving: a few renames that must all happen, or none. Only the main thread can set a
+    signal handler; elsewhere nothing is deferred."""
+    import signal
+    import threading
+
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    caught: list[tuple] = []
+    old = signal.signal(signal.SIGINT, lambda *a: caught.append(a))
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGINT, old)
+    if caught and old is not signal.SIG_IGN:
+        if callable(old):
+            old(*caught[0])
+        raise KeyboardInterrupt
 
 
 def check_writable(path: str | os.PathLike[str], folder: bool = False) -> None:
