@@ -8,6 +8,13 @@ import tempfile
 from pathlib import Path
 
 
+def _umask() -> int:
+    """The process's umask (read by setting it, then putting it back)."""
+    umask = os.umask(0)
+    os.umask(umask)
+    return umask
+
+
 def write_atomic(path: str | os.PathLike[str], data: bytes) -> None:
     """Write ``data`` to ``path`` through a temporary file in the same folder and a rename."""
     p = Path(path)
@@ -29,9 +36,7 @@ def write_atomic(path: str | os.PathLike[str], data: bytes) -> None:
     try:
         with os.fdopen(fd, "wb") as fh:
             fh.write(data)
-        umask = os.umask(0)
-        os.umask(umask)
-        os.chmod(tmp, 0o666 & ~umask)  # as an ordinary new file, not mkstemp's 0600
+        os.chmod(tmp, 0o666 & ~_umask())  # as an ordinary new file, not mkstemp's 0600
         os.replace(tmp, p)
     except BaseException:
         try:
@@ -73,9 +78,7 @@ def write_many(items: list[tuple[str | os.PathLike[str], bytes]]) -> None:
             temps.append(tmp)
             with os.fdopen(fd, "wb") as fh:
                 fh.write(data)
-            umask = os.umask(0)
-            os.umask(umask)
-            os.chmod(tmp, 0o666 & ~umask)
+            os.chmod(tmp, 0o666 & ~_umask())
         with _interrupts_deferred():  # all renamed, or (an error) none: a Ctrl-C lands after
             for p, tmp in zip(paths, list(temps)):
                 p.parent.mkdir(parents=True, exist_ok=True)
@@ -119,9 +122,7 @@ class StagedDir:
             if exc_type is None:
                 with _interrupts_deferred():  # a Ctrl-C now lands after the folder is whole
                     if not self.target.exists():
-                        umask = os.umask(0)
-                        os.umask(umask)
-                        os.chmod(self.stage, 0o777 & ~umask)  # mkdtemp's 0700 → a folder's usual mode
+                        os.chmod(self.stage, 0o777 & ~_umask())  # mkdtemp's 0700 → a folder's usual mode
                         os.replace(self.stage, self.target)  # one rename: the folder appears whole
                         return
                     for f in sorted(self.stage.rglob("*")):

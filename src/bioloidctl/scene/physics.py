@@ -18,6 +18,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ..kinematics.collide import is_premium_a
 from ..model import mass as massmod
 from ..model.robot import Robot
 
@@ -77,20 +78,12 @@ def _sole_box(flat: list, link: massmod.Link, plate_mm=None):
     return None
 
 
-def _premium_a(robot: Robot, links: list[massmod.Link]) -> bool:
-    """Whether ``robot`` is the Premium type A (as :func:`bioloidctl.kinematics.collide.capsules`
-    tells it: its name and its links)."""
-    from ..kinematics import collide
-
-    return collide.is_premium_a(robot, {ln.name for ln in links})
-
-
 def link_physics(robot: Robot) -> dict[int, LinkPhysics]:
     """``{head part index: LinkPhysics}`` for every link with a mass."""
     flat = massmod.flat_parts(robot)
     out = {}
     lns = massmod.links(robot)
-    plate = PREMIUM_A_PLATE_MM if _premium_a(robot, lns) else None
+    plate = PREMIUM_A_PLATE_MM if is_premium_a(robot, {ln.name for ln in lns}) else None
     for ln in lns:
         m, c = massmod.link_mass(robot, ln, flat)
         if c is None:

@@ -339,22 +339,18 @@ def summarise(
     t = res.t_s
     dt = float(t[1] - t[0]) if len(t) > 1 else float(t[0])
     down = (res.tilt_deg > FALL_TILT_DEG) & (res.pelvis_mm[:, 2] < DOWN_HEIGHT * stand_mm)
-    fell_at = None
+    down_at = None  # the first tick down after being up
     was_up = start == "stand"
     for k in range(len(t)):
         if not down[k]:
             was_up = True
         elif was_up:
-            fell_at = float(t[k])
+            down_at = float(t[k])
             break
     up_at_end = bool(res.tilt_deg[-1] < UPRIGHT_TILT_DEG and not down[-1])
     # down on the floor and up again by the end (a push-up, a get-up that falls and rises) is not a fall
-    down_at = fell_at
-    fell = (fell_at is not None or bool(down[-1])) and not up_at_end
-    if not fell:
-        fell_at = None
-    elif fell_at is None:
-        fell_at = 0.0
+    fell = (down_at is not None or bool(down[-1])) and not up_at_end
+    fell_at = (0.0 if down_at is None else down_at) if fell else None
     zm = res.zmp_margin_mm
     max_tau = np.abs(res.torque_nm).max(axis=0)
     sim_s = float(t[-1])
