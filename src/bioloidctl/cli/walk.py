@@ -116,7 +116,6 @@ def walk_command(
     """
     if ctx.invoked_subcommand is not None:
         return  # walk tune …: the subcommand's own options
-    from ..gait import report as rep
     from ..gait import walk as W
     from ..gait.footsteps import steps_for_distance
 
@@ -156,12 +155,7 @@ def walk_command(
         if distance is not None or ctx.get_parameter_source("steps").name not in ("DEFAULT", "DEFAULT_MAP"):
             raise UsageError("a plan sets its own steps: drop --steps and --distance", where="--plan")
         moves = read_plan(read_lines(str(plan_file)), where="stdin" if str(plan_file) == "-" else str(plan_file))
-    if not (math.isfinite(tolerance) and 0.05 <= tolerance <= 10):
-        raise UsageError(f"{tolerance} must be in [0.05, 10] degrees", where="--tolerance")
-    if not 1 <= compliance <= 7:
-        raise UsageError(f"{compliance} must be a compliance level 1…7", where="--compliance")
-    if not 1 <= first_page <= 255:
-        raise UsageError(f"{first_page} is not a page 1…255", where="--first-page")
+    _check_page_options(tolerance, compliance, first_page)
     if distance is not None:
         steps, step_length = steps_for_distance(distance, abs(step_length) if step_length else 30.0)
     params = W.WalkParams(
@@ -185,30 +179,43 @@ def walk_command(
         preview_s=preview,
         settle_s=settle,
     )
-    from ..fileio import check_writable
-
-    for o in out:  # every output named and writable before the walk is computed
-        _check_out(o)
-        check_writable(o, folder=o.suffix == "")
+    _check_outs(out)  # every output named and writable before the walk is computed
     robot = opt.load_model(model, limits, masses)
     w = W.generate(robot, params, moves)
-    summary = dict(w.summary)
-    files, mtn_summary = rep.write_outputs(w, out, tolerance, compliance, first_page)
-    _finish(w, summary, files, mtn_summary, fmt, out, port, baud, compliance, torque_on, tolerance)
+    _finish(w, fmt, out, first_page, port, baud, compliance, torque_on, tolerance)
 
 
-def _check_out(o: Path) -> None:
-    if o.suffix.lower() not in (".mtn", ".bin", ".glb", ".gltf", ".jsonl", ".csv", ".json", ""):
-        raise UsageError(
-            f"unknown output type {o.suffix.lower()!r}; use .mtn, .bin, .glb, .gltf, .jsonl, .csv, .json or a folder",
-            where="-o",
-        )
+def _check_page_options(tolerance: float, compliance: int, first_page: int) -> None:
+    """The options of the pages a walk or a kick writes: key-frame tolerance, the legs'
+    compliance level, the first page."""
+    if not (math.isfinite(tolerance) and 0.05 <= tolerance <= 10):
+        raise UsageError(f"{tolerance} must be in [0.05, 10] degrees", where="--tolerance")
+    if not 1 <= compliance <= 7:
+        raise UsageError(f"{compliance} must be a compliance level 1…7", where="--compliance")
+    if not 1 <= first_page <= 255:
+        raise UsageError(f"{first_page} is not a page 1…255", where="--first-page")
 
 
-def _finish(w, summary, files, mtn_summary, fmt, out, port, baud, compliance, torque_on, tolerance) -> None:
-    """Play on the servos when asked, then stdout: the summary or the samples."""
+def _check_outs(out: list[Path]) -> None:
+    """Each ``-o`` a known output type and writable (a folder for a path without a suffix)."""
+    from ..fileio import check_writable
+
+    for o in out:
+        kind = o.suffix.lower()
+        if kind not in (".mtn", ".bin", ".glb", ".gltf", ".jsonl", ".csv", ".json", ""):
+            raise UsageError(
+                f"unknown output type {kind!r}; use .mtn, .bin, .glb, .gltf, .jsonl, .csv, .json or a folder",
+                where="-o",
+            )
+        check_writable(o, folder=o.suffix == "")
+
+
+def _finish(w, fmt, out, first_page, port, baud, compliance, torque_on, tolerance) -> None:
+    """Write the outputs, play on the servos when asked, then stdout: the summary or the samples."""
     from ..gait import report as rep
 
+    summary = dict(w.summary)
+    files, mtn_summary = rep.write_outputs(w, out, tolerance, compliance, first_page)
     if mtn_summary is not None:
         summary["mtn"] = mtn_summary
     if port is not None:
@@ -444,18 +451,11 @@ def kick_command(
 
       bioloidctl walk kick --foot l --reach 50 --kick-time 0.4 -o kick-report/
     """
-    from ..fileio import check_writable
     from ..gait import kick as KK
-    from ..gait import report as rep
 
     if fmt is not None and fmt not in FORMATS:
         raise UsageError(f"unknown format {fmt!r}; use {', '.join(FORMATS)}", where="--format")
-    if not (math.isfinite(tolerance) and 0.05 <= tolerance <= 10):
-        raise UsageError(f"{tolerance} must be in [0.05, 10] degrees", where="--tolerance")
-    if not 1 <= compliance <= 7:
-        raise UsageError(f"{compliance} must be a compliance level 1…7", where="--compliance")
-    if not 1 <= first_page <= 255:
-        raise UsageError(f"{first_page} is not a page 1…255", where="--first-page")
+    _check_page_options(tolerance, compliance, first_page)
     params = KK.KickParams(
         foot=foot,
         reach_mm=reach,
@@ -475,14 +475,10 @@ def kick_command(
         settle_s=settle,
     )
     KK.check(params)
-    for o in out:  # every output named and writable before the kick is computed
-        _check_out(o)
-        check_writable(o, folder=o.suffix == "")
+    _check_outs(out)  # every output named and writable before the kick is computed
     robot = opt.load_model(model, limits, masses)
     w = KK.generate(robot, params)
-    summary = dict(w.summary)
-    files, mtn_summary = rep.write_outputs(w, out, tolerance, compliance, first_page)
-    _finish(w, summary, files, mtn_summary, fmt, out, port, baud, compliance, torque_on, tolerance)
+    _finish(w, fmt, out, first_page, port, baud, compliance, torque_on, tolerance)
 
 
 __all__ = ["kick_command", "tune_command", "walk_app", "walk_command"]

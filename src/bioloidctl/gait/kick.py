@@ -16,7 +16,6 @@ return, set down, shift back, settle.
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 from typing import Any
 
@@ -26,7 +25,7 @@ from ..errors import UsageError
 from ..model.robot import Robot
 from . import footsteps as fsmod
 from .swing import smoothstep
-from .walk import HOLD_S, Walk, WalkParams, _Body, _Timeline, whole_body
+from .walk import HOLD_S, Walk, WalkParams, _Body, _Timeline, check_ranges, whole_body
 
 #: the phases of a kick, in order (the ``step`` index of each sample names one)
 PHASES = (
@@ -88,11 +87,7 @@ def check(k: KickParams) -> None:
         ("--preview", k.preview_s, 0.1, 3.0),
         ("--settle", k.settle_s, 0.0, 10.0),
     ]
-    for name, v, lo, hi in checks:
-        if not (isinstance(v, (int, float)) and math.isfinite(v) and lo <= v <= hi):
-            raise UsageError(f"{v} must be a number in [{lo:g}, {hi:g}]", where=name)
-    if k.separation_mm is not None and not (math.isfinite(k.separation_mm) and 40 <= k.separation_mm <= 200):
-        raise UsageError(f"{k.separation_mm} must be a number in [40, 200]", where="--separation")
+    check_ranges(checks, k.separation_mm)
 
 
 def _walk_params(k: KickParams) -> WalkParams:

@@ -506,15 +506,20 @@ def _check_params(p: WalkParams) -> None:
         ("--preview", p.preview_s, 0.1, 3.0),
         ("--settle", p.settle_s, 0.0, 10.0),
     ]
-    from ..errors import UsageError
+    check_ranges(checks, p.separation_mm)
+    if not 1 <= p.steps <= fsmod.MAX_STEPS:
+        raise UsageError(f"{p.steps} must be in 1…{fsmod.MAX_STEPS}", where="--steps")
 
+
+def check_ranges(checks: list[tuple[str, Any, float, float]], separation_mm: float | None = None) -> None:
+    """Each ``(option, value, low, high)`` a finite number in its range, and ``separation_mm``
+    (the feet apart, ``None``: the init pose's) in [40, 200] mm, or a usage error naming the
+    option: the knob checks of a walk and of a kick."""
     for name, v, lo, hi in checks:
         if not (isinstance(v, (int, float)) and math.isfinite(v) and lo <= v <= hi):
             raise UsageError(f"{v} must be a number in [{lo:g}, {hi:g}]", where=name)
-    if not 1 <= p.steps <= fsmod.MAX_STEPS:
-        raise UsageError(f"{p.steps} must be in 1…{fsmod.MAX_STEPS}", where="--steps")
-    if p.separation_mm is not None and not (math.isfinite(p.separation_mm) and 40 <= p.separation_mm <= 200):
-        raise UsageError(f"{p.separation_mm} must be a number in [40, 200]", where="--separation")
+    if separation_mm is not None and not (math.isfinite(separation_mm) and 40 <= separation_mm <= 200):
+        raise UsageError(f"{separation_mm} must be a number in [40, 200]", where="--separation")
 
 
 def _check_angles(body: _Body, q: np.ndarray, tl: _Timeline, p: WalkParams) -> None:
@@ -582,4 +587,4 @@ def _summary(w: Walk, zmp_model: np.ndarray) -> dict[str, Any]:
     }
 
 
-__all__ = ["MAX_SPEED_DEG_S", "Walk", "WalkError", "WalkParams", "generate", "timeline", "whole_body"]
+__all__ = ["MAX_SPEED_DEG_S", "Walk", "WalkError", "WalkParams", "check_ranges", "generate", "timeline", "whole_body"]
