@@ -16,7 +16,8 @@ In simulation (the sim extra, and the official motion file in ``../shared/data``
 the same run: ``tuned_speed_mm_s`` (the built-in default walk, 20 steps, as ``walk tune``
 measures a candidate: travel over the pages' time), ``tuned_stood_fraction`` (its nominal run and
 10 randomised ones), ``page32_speed_mm_s`` (ROBOTIS' forward walk, page 32, 10 loops, measured
-the same way) and ``speed_ratio_vs_page32`` (issue #26's target: ≥ 1.5).
+the same way: each from its own start pose, the walk's first and page 32's Walk Ready) and
+``speed_ratio_vs_page32`` (issue #26's target: ≥ 1.5).
 """
 
 from __future__ import annotations
@@ -56,6 +57,7 @@ def main() -> None:
         times.append(time.perf_counter() - t)
     ref = dict(step_length_mm=30.0, period_s=0.6, double_support=0.2, foot_lift_mm=20.0, pelvis_height_mm=190.0)
     ref |= dict(hip_pitch_deg=0.0, ankle_pitch_deg=0.0, arm_swing=0.0, zmp_inset_mm=10.0)
+    ref |= dict(swing_ramp=0.5, hold_s=0.5, shift=1.0)  # a cycloid swing, the 0.5 s hold, a one-period shift
     w = generate(robot, WalkParams(**ref))
     tuned = generate(robot, WalkParams(steps=20))
     t = time.perf_counter()
@@ -106,9 +108,8 @@ def _in_simulation(robot) -> dict:
 
     page = tune.page_speed(robot, mtn.load(official))
     p = WalkParams()
-    values = {f: getattr(p, f) for f in ("step_length_mm", "period_s", "double_support", "foot_lift_mm")}
-    values |= {f: getattr(p, f) for f in ("pelvis_height_mm", "hip_pitch_deg", "zmp_inset_mm", "arm_swing")}
-    values |= {"ankle_pitch_deg": p.ankle_pitch_deg, "compliance": report.LEG_COMPLIANCE}
+    values = {k.name: getattr(p, k.name) for k in tune.SPACE if k.name != "compliance"}
+    values |= {"step_length_mm": p.step_length_mm, "compliance": report.LEG_COMPLIANCE}
     t = time.perf_counter()
     with LocalSession() as s:
         rec = tune.evaluate(robot, values, "forward", steps=20, randomize=10, seed=100, mapper=s.mapper)

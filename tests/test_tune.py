@@ -56,6 +56,76 @@ def test_the_report_folder(cli, tmp_path):
     assert "walk tune --trials 4" in (d / "report.md").read_text()
 
 
+def test_confirm_replays_the_fastest_under_unseen_runs(cli, tmp_path, robot):
+    d = tmp_path / "rep"
+    r = cli("walk", "tune", "--trials", "4", "--randomize", "1", "--confirm", "2", "-o", str(d))
+    assert r.code == 0, r.err
+    s = json.loads(r.out)
+    assert s["confirm"] == 2 and s["confirmed"]["runs"] == 2 and s["confirmed"]["seed"] == tune.CONFIRM_SEED
+    assert json.loads((d / "params.json").read_text())["confirmed"] == s["confirmed"]
+    assert "| confirmed |" in (d / "report.md").read_text()
+    # the choice: the fastest of those that stood in the most confirmation runs
+    recs = [
+        {"trial": i, "speed_mm_s": v, "params": {}, "confirmed": {"stood_fraction": f}}
+        for i, (v, f) in enumerate([(140.0, 0.5), (130.0, 1.0), (135.0, 1.0), (120.0, 0.0)])
+    ]
+    fake = {r["trial"]: r["confirmed"]["stood_fraction"] for r in recs}
+
+    import bioloidctl.sim.jobs as jobs
+
+    calls = []
+
+    def randomized(robot, job, runs, seed, push, from_start, mapper):
+        k = len(calls)
+        calls.append(seed)
+        return {"runs": runs, "stood_fraction": fake[order[k]]}
+
+    order = [0, 2, 1, 3]  # the records by speed, as _confirm replays them
+    orig, jobs.randomized = jobs.randomized, randomized
+    orig_wm, tune.walk_motion = tune.walk_motion, lambda *a, **k: (None, None)
+    orig_mj, jobs.motion_job = jobs.motion_job, lambda *a, **k: None
+    try:
+        best = tune._confirm(robot, recs, "forward", 4, 3, 7, 10, None)
+    finally:
+        jobs.randomized, tune.walk_motion, jobs.motion_job = orig, orig_wm, orig_mj
+    assert best["trial"] == 2 and calls == [7, 7, 7, 7]
+    r = cli("walk", "tune", "--confirm", "-1")
+    assert r.code == 2 and "--confirm" in r.err
+    # a sideways candidate is confirmed as it was searched: without the forward default's step
+    p, _ = tune._candidate({"lateral_mm": 20.0}, "left", 4)
+    assert p.step_length_mm == 0.0 and p.lateral_mm == 20.0
+    assert tune._candidate({}, "forward", 4)[0].step_length_mm > 0
+
+
+def test_start_makes_a_file_trial_zero(cli, tmp_path):
+    f = EXAMPLES / "right.json"
+    args = ["--trials", "1", "--randomize", "0", "--direction", "right", "--start", str(f), "--format", "jsonl"]
+    r = cli("walk", "tune", *args)
+    assert r.code in (0, 1), r.err  # 1: it did not qualify; its record is still on stdout
+    (rec,) = [json.loads(x) for x in r.out.splitlines()]
+    want = json.loads(f.read_text())["params"]
+    assert rec["trial"] == 0 and all(rec["params"][k] == want[k] for k in rec["params"]), (rec["params"], want)
+    bad = tmp_path / "bad.json"
+    bad.write_text('{"period_s": "fast"}')
+    r = cli("walk", "tune", "--trials", "1", "--start", str(bad))
+    assert r.code == 2 and str(bad) in r.err and r.out == ""
+
+
+def test_cmaes_refines_from_the_first_candidate(cli):
+    pytest.importorskip("cmaes", reason="the cmaes package (tune extra) is not installed")
+    r = cli("walk", "tune", "--sampler", "cmaes", "--trials", "4", "--randomize", "0", "--format", "jsonl")
+    assert r.code == 0, r.err
+    recs = [json.loads(x) for x in r.out.splitlines()]
+    from bioloidctl.gait.walk import WalkParams
+
+    assert recs[0]["params"]["period_s"] == WalkParams().period_s and len(recs) == 4
+    # CMA-ES samples around the start (a tenth of each range its first step), not anywhere
+    later = [x["params"]["period_s"] for x in recs[2:]]
+    assert all(abs(v - WalkParams().period_s) < 0.15 for v in later), later
+    r = cli("walk", "tune", "--sampler", "bayes")
+    assert r.code == 2 and "--sampler" in r.err
+
+
 def test_each_direction_searches_its_own_step(robot):
     for direction, key, sign in (
         ("backward", "step_length_mm", -1),
@@ -187,5 +257,6 @@ def test_a_plan_file_reaches_its_plan_in_simulation(robot):
     from bioloidctl.gait import footsteps
 
     moves = footsteps.read_plan((EXAMPLES / "plan.jsonl").read_text().splitlines())
+    assert [footsteps.Move(*m) for m in tune.PLAN_CHECK] == moves  # what the defaults' search checks
     got = tune.follow_plan(robot, {}, moves)
     assert not got["fell"] and got["error_share"] <= 0.10, got

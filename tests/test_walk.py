@@ -8,6 +8,7 @@ import numpy as np
 import pytest
 
 from bioloidctl.gait import footsteps, preview
+from bioloidctl.gait.tune import SPEED_HEADROOM
 from bioloidctl.gait.walk import MAX_SPEED_DEG_S, WalkError, WalkParams, generate
 
 CONTRACT = {
@@ -35,11 +36,13 @@ def default_walk(robot):
 #: the reference walk's knobs, and the same as flags (the built-in defaults are a tuning run's now)
 REF = dict(
     step_length_mm=30.0, period_s=0.6, double_support=0.2, foot_lift_mm=20.0, pelvis_height_mm=190.0,
-    hip_pitch_deg=0.0, ankle_pitch_deg=0.0, arm_swing=0.0, zmp_inset_mm=10.0,
+    hip_pitch_deg=0.0, ankle_pitch_deg=0.0, arm_swing=0.0, zmp_inset_mm=10.0, swing_ramp=0.5, hold_s=0.5,
+    shift=1.0,
 )  # fmt: skip
 REF_FLAGS = [
     "--period", "0.6", "--double-support", "0.2", "--foot-lift", "20", "--pelvis-height", "190",
     "--hip-pitch", "0", "--ankle-pitch", "0", "--arm-swing", "0", "--zmp-inset", "10", "--compliance", "3",
+    "--swing-ramp", "0.5", "--hold", "0.5", "--shift", "1",
 ]  # fmt: skip
 
 
@@ -48,8 +51,8 @@ def test_the_tuned_default_walk_is_checked_and_keeps_the_zmp_in(robot):
     the feet; the cart-table ZMP error is larger than the reference walk's at this pace."""
     w = generate(robot, WalkParams(steps=20))
     s = w.summary
-    assert s["speed_mm_s"] > 100 and s["max_joint_speed_deg_s"] <= MAX_SPEED_DEG_S
-    assert (w.margin_mm > 0).all() and 8.0 < s["zmp_max_error_mm"] <= 25.0  # docs/walk.md: 20.7 mm
+    assert s["speed_mm_s"] > 150 and s["max_joint_speed_deg_s"] <= SPEED_HEADROOM * MAX_SPEED_DEG_S
+    assert (w.margin_mm > 0).all() and 8.0 < s["zmp_max_error_mm"] <= 30.0  # docs/walk.md: 24.1 mm
 
 
 def _square_zmp(T=0.6, ds=0.2, n=12, dt=0.01, half=38.5, step=30.0):
@@ -176,7 +179,7 @@ def test_bad_walks_say_which_step_and_why(cli, tmp_path):
     r = cli("walk", "--steps", "3", "--step-length", "70", "--period", "1.5", "-o", str(out))
     assert r.code == 1 and r.out == "" and not out.exists()
     assert r.err.startswith("error: step ") and "reach" in r.err and r.err.count("\n") == 1
-    r = cli("walk", "--period", "0.25", "--steps", "3", "-o", str(out))
+    r = cli("walk", "--period", "0.2", "--steps", "3", "-o", str(out))
     assert r.code == 1 and "°/s" in r.err and "step" in r.err and not out.exists()
     r = cli("walk", "--steps", "2", "--distance", "100")
     assert r.code == 2
@@ -188,10 +191,10 @@ def test_bad_walks_say_which_step_and_why(cli, tmp_path):
 
 def test_zmp_outside_the_feet_is_refused(robot):
     with pytest.raises(WalkError, match="ZMP leaves the support polygon"):
-        generate(robot, WalkParams(period_s=0.3, double_support=0.05, steps=3, step_length_mm=10))
+        generate(robot, WalkParams(period_s=0.2, double_support=0.05, steps=3, step_length_mm=10))
 
 
-def test_walk_pipes_into_fk_and_com(cli):
+def test_walk_pipes_into_fk_and_com(cli, robot):
     import subprocess
     import sys
 
@@ -200,7 +203,7 @@ def test_walk_pipes_into_fk_and_com(cli):
     p = subprocess.run(["bash", "-o", "pipefail", "-c", cmd], capture_output=True, text=True, timeout=120)
     assert p.returncode == 0, p.stderr
     lines = p.stdout.splitlines()
-    assert len(lines) > 300
+    assert len(lines) == generate(robot, WalkParams(steps=2)).summary["samples"] > 200
     first = json.loads(lines[0])["frames"]["r_foot"]["position_mm"]
     assert first[0] == pytest.approx(-77.0, abs=0.1)
 
@@ -303,3 +306,59 @@ def test_walk_params_file_and_flags_win(cli, tmp_path):
         f.write_text(bad)
         r = cli("walk", "--params", str(f))
         assert r.code == 2 and what in r.err and str(f) in r.err and r.out == ""
+
+
+def test_the_joint_speed_bound_is_what_robotis_forward_walk_commands(robot):
+    """The generator's bound (413°/s) is the fastest joint move of ROBOTIS' page 32 as the CM-510
+    plays it (its knees), above the AX-12A's 354°/s no-load speed: a bound that refused the
+    robot's own walk would be the model's error; the swing profile lowers the same step's peak."""
+    from bioloidctl.gait.swing import cycloid, ramped
+    from bioloidctl.gait.walk import NO_LOAD_DEG_S
+    from bioloidctl.motion import mtn, playback
+    from conftest import data_file
+
+    m = mtn.load(data_file("motions/bio_prm_humanoidtypea_en.mtn"))
+    pages = playback.sequence_loops(m, 32, 10, True)
+    segs = playback.schedule(pages, start=np.asarray(m.page(31).steps[-1].positions, float), enable=m.enable)
+    _, pos, _, _ = playback.sample(segs, 125.0)  # the controller's 8 ms ticks
+    q = playback.model_angles(robot.motor_ids, pos)
+    fastest = np.abs(np.diff(q, axis=0)).max(axis=0) * 125.0
+    knees = [robot.motor_ids.index(i) for i in (13, 14)]
+    assert fastest.max() == pytest.approx(MAX_SPEED_DEG_S, abs=1.0) and fastest[knees].max() == fastest.max()
+    assert fastest.max() > 1.15 * NO_LOAD_DEG_S
+    s = np.linspace(0.0, 1.0, 2001)
+    np.testing.assert_allclose(ramped(s, 0.5), cycloid(s), atol=1e-12)
+    for a in (0.25, 1 / 3, 0.45):
+        f = ramped(s, a)
+        assert f[0] == 0 and f[-1] == pytest.approx(1.0) and (np.diff(f) >= 0).all()
+        assert np.gradient(f, s).max() == pytest.approx(1.0 / (1.0 - a), rel=1e-3)
+    # session 11's default walk, whose hip pitch peaks mid-swing: 299°/s on a cycloid, 270 ramped
+    s11 = dict(
+        step_length_mm=40.3917, period_s=0.3233, double_support=0.1082, foot_lift_mm=13.7869,
+        pelvis_height_mm=191.4992, hip_pitch_deg=3.5588, ankle_pitch_deg=2.935, arm_swing=0.1088,
+        zmp_inset_mm=5.6906, hold_s=0.5, shift=1.0, steps=4,
+    )  # fmt: skip
+    slow = generate(robot, WalkParams(**s11, swing_ramp=1 / 3)).summary["max_joint_speed_deg_s"]
+    fast = generate(robot, WalkParams(**s11, swing_ramp=0.5)).summary["max_joint_speed_deg_s"]
+    assert slow < 0.93 * fast
+
+
+def test_every_key_frame_step_is_long_enough_whatever_the_walk_length(robot):
+    """The last key frame's step is never shorter than RoboPlus' 0.072 s, however the trajectory's
+    length falls on the grid (a 0.366 s hold made the default walk end on a 0.032 s step)."""
+    from bioloidctl.motion import keyframes
+
+    rng = np.random.default_rng(3)
+    for K in list(range(2, 40)) + [300, 301, 305, 517]:
+        q = np.cumsum(rng.normal(size=(K, 3)), axis=0)
+        keys = keyframes.keyframe_indices(q, 0.5, 9, 255)
+        steps = np.diff(keys)
+        assert keys[0] == 0 and keys[-1] == K - 1 and (steps <= 255).all(), (K, keys)
+        assert len(keys) == 2 or (steps >= 9).all(), (K, keys)
+    from bioloidctl.gait import report
+    from bioloidctl.motion import check
+
+    w = generate(robot, WalkParams(steps=8, step_length_mm=30))
+    pages, _ = report.pages_of(w)
+    m = keyframes.motion_of(pages, list(robot.motor_ids))
+    assert not [v for v in check.validate(m, robot) if v["kind"] == "timing"]

@@ -9,6 +9,7 @@ from typing import Optional
 import typer
 
 from ..errors import UsageError
+from ..gait.kick import KickParams
 from ..gait.report import LEG_COMPLIANCE as _LEG
 from ..gait.walk import WalkParams
 from . import options as opt
@@ -17,6 +18,7 @@ from .common import emit_csv, emit_json, emit_jsonl, err_console, handle_errors,
 
 FORMATS = ("jsonl", "json", "csv", "summary")
 _D = WalkParams()  # the defaults: one source, the tuned ones (gait.walk.TUNED_BY)
+_K = KickParams()  # the kick's: its own stance (gait.kick.KICK_STANCE)
 
 walk_app = App(  # its help: walk_command's docstring
     no_args_is_help=False,
@@ -64,6 +66,16 @@ def walk_command(
     rate: float = typer.Option(100.0, "--rate", help="Samples per second."),
     preview: float = typer.Option(1.0, "--preview", help="Preview horizon of the controller (s)."),
     settle: float = typer.Option(1.0, "--settle", help="Hold after the last step (s)."),
+    swing_ramp: float = typer.Option(
+        _D.swing_ramp,
+        "--swing-ramp",
+        help="Share of the swing the foot speeds up (and slows down) in, 0.1…0.5 (0.5: a cycloid, peak "
+        "speed 2× the mean; 1/3: 1.5×).",
+    ),
+    hold: float = typer.Option(_D.hold_s, "--hold", help="Stand still before the walk starts (s)."),
+    shift: float = typer.Option(
+        _D.shift, "--shift", help="The start and stop shifts of the weight onto a foot and back, × --period."
+    ),
     tolerance: float = typer.Option(0.5, "--tolerance", help="-o .mtn: key-frame tolerance (degrees)."),
     compliance: int = typer.Option(_LEG, "--compliance", help="-o .mtn / --port: the legs' compliance level 1…7."),
     first_page: int = typer.Option(
@@ -96,8 +108,9 @@ def walk_command(
     ),
 ) -> None:
     """Generate a walk: footsteps → ZMP reference → centre of mass by cart-table preview control
-    (Kajita 2003) → cycloid swing feet → leg IK at every sample, checked against the joint
-    limits, the AX-12A's 354°/s and the support polygon. stdout: one JSON line a sample (t_s,
+    (Kajita 2003) → swing feet on a ramped cycloid → leg IK at every sample, checked against the
+    joint limits, 413°/s (the fastest ROBOTIS' own walk commands; the AX-12A's no-load speed is
+    354°/s) and the support polygon. stdout: one JSON line a sample (t_s,
     angles_deg, positions, pelvis_mm, pelvis_pry_deg, r_foot_mm, l_foot_mm, com_mm, zmp_mm,
     zmp_ref_mm, support) in the ground frame of the start (x forward, z up, origin between the
     feet).
@@ -125,7 +138,8 @@ def walk_command(
             double_support=double_support, foot_lift=foot_lift, pelvis_height=pelvis_height,
             hip_pitch=hip_pitch, torso_roll=torso_roll, ankle_pitch=ankle_pitch, ankle_roll=ankle_roll,
             arm_swing=arm_swing, zmp_inset=zmp_inset, separation=separation, lead=lead, rate=rate,
-            preview=preview, settle=settle, compliance=compliance,
+            preview=preview, settle=settle, compliance=compliance, swing_ramp=swing_ramp, hold=hold,
+            shift=shift,
         )  # fmt: skip
         for key, value in W.load_params(params_file).items():
             name = _FLAG_OF.get(key, key)
@@ -142,6 +156,7 @@ def walk_command(
         ankle_pitch, ankle_roll, arm_swing = knobs["ankle_pitch"], knobs["ankle_roll"], knobs["arm_swing"]
         zmp_inset, separation, lead = knobs["zmp_inset"], knobs["separation"], knobs["lead"]
         rate, preview, settle, compliance = knobs["rate"], knobs["preview"], knobs["settle"], knobs["compliance"]
+        swing_ramp, hold, shift = knobs["swing_ramp"], knobs["hold"], knobs["shift"]
 
     if fmt is not None and fmt not in FORMATS:
         raise UsageError(f"unknown format {fmt!r}; use {', '.join(FORMATS)}", where="--format")
@@ -178,6 +193,9 @@ def walk_command(
         rate_hz=rate,
         preview_s=preview,
         settle_s=settle,
+        swing_ramp=swing_ramp,
+        hold_s=hold,
+        shift=shift,
     )
     _check_outs(out)  # every output named and writable before the walk is computed
     robot = opt.load_model(model, limits, masses)
@@ -251,6 +269,7 @@ _FLAG_OF = {
     "rate_hz": "rate",
     "preview_s": "preview",
     "settle_s": "settle",
+    "hold_s": "hold",
 }
 
 
@@ -289,6 +308,24 @@ def tune_command(
         4, "--randomize", help="Randomised runs a candidate (sim motion --randomize's physics); it must stand in all."
     ),
     steps: int = typer.Option(12, "--steps", "-n", help="Steps of each candidate's walk."),
+    sampler: str = typer.Option(
+        "tpe",
+        "--sampler",
+        help="tpe (Optuna's TPE: a global search) or cmaes (CMA-ES from the first candidate: refines it; "
+        "needs the cmaes package, in the tune extra).",
+    ),
+    start: Optional[Path] = typer.Option(
+        None,
+        "--start",
+        help="The first candidate: a parameters file (walk tune's, examples/walk/*.json); default: the built-in "
+        "defaults.",
+    ),
+    confirm: int = typer.Option(
+        0,
+        "--confirm",
+        help="Replay the 10 fastest candidates that qualified under this many more randomised runs "
+        "and keep the fastest that stands in the most (0: keep the search's fastest).",
+    ),
     engine: str = typer.Option("local", "--engine", help="local (every core) or dask."),
     scheduler: Optional[str] = typer.Option(None, "--scheduler", help="Dask scheduler (default: a local cluster)."),
     workers: int = typer.Option(2, "--workers", help="Workers of the local Dask cluster."),
@@ -301,18 +338,19 @@ def tune_command(
     masses: Optional[Path] = opt.MassesOpt,
 ) -> None:
     """Search the walk's knobs (step time, double support, step, foot lift, pelvis height, hip
-    pitch, ZMP inset, leg compliance, arm swing, ankle trim) in simulation (the sim extra) for the
-    fastest walk that stands in every one of its runs — the nominal one and --randomize randomised
-    ones —, keeps each servo's RMS torque within the AX-12A's rating and reaches its plan going
-    straight. Optuna's TPE sampler (the tune extra), seeded. stdout: the best candidate and what
-    it measured; -o params.json writes it for walk --params, -o DIR a report (params.json,
-    trials.jsonl, report.md, trials.png). Exit 1 when no candidate qualifies.
+    pitch, ZMP inset, leg compliance, arm swing, ankle trim, swing ramp, start hold and shift) in
+    simulation (the sim extra) for the fastest walk that stands in every one of its runs — the
+    nominal one and --randomize randomised ones —, keeps each servo's RMS torque within the
+    AX-12A's rating and reaches its plan going straight. Optuna's TPE sampler (the tune extra),
+    seeded. stdout: the best candidate and what it measured; -o params.json writes it for walk
+    --params, -o DIR a report (params.json, trials.jsonl, report.md, trials.png). Exit 1 when no
+    candidate qualifies.
 
     Examples:
 
       bioloidctl walk tune --trials 6 -o params.json
 
-      bioloidctl walk tune --trials 40 --direction left --randomize 8 -o tune-left/
+      bioloidctl walk tune --trials 40 --direction left --start examples/walk/left.json -o tune-left/
     """
     import shlex
     import sys
@@ -329,6 +367,10 @@ def tune_command(
         raise UsageError(f"{randomize} must be in 0…1000", where="--randomize")
     if not 4 <= steps <= 200:
         raise UsageError(f"{steps} must be in 4…200", where="--steps")
+    if sampler not in T.SAMPLERS:
+        raise UsageError(f"{sampler!r}: use {' or '.join(T.SAMPLERS)}", where="--sampler")
+    if not 0 <= confirm <= 1000:
+        raise UsageError(f"{confirm} must be in 0…1000", where="--confirm")
     if engine not in ("local", "dask"):
         raise UsageError(f"unknown engine {engine!r}; use local or dask", where="--engine")
     if scheduler is not None and engine != "dask":
@@ -339,7 +381,12 @@ def tune_command(
         raise UsageError(f"unknown format {fmt!r}; use json or jsonl", where="--format")
     if out is not None:
         check_writable(out, folder=out.suffix.lower() != ".json")
-    T.require_extras()  # before anything runs: Optuna and MuJoCo, or the extra to install
+    first = None
+    if start is not None:
+        from ..gait.walk import load_params
+
+        first = load_params(start)
+    T.require_extras(sampler)  # before anything runs: Optuna and MuJoCo, or the extra to install
     robot = opt.load_model(model, limits, masses)
     if engine == "dask":
         from ..engines import DaskSession
@@ -360,7 +407,19 @@ def tune_command(
                 b = f"best {max(best_so_far):.1f}" if best_so_far else "none stands yet"
                 update(done, description=f"trial {done}/{trials} ({b})")
 
-        result = T.tune(robot, trials, seed, direction, steps, randomize, engine=session, progress=progress)
+        result = T.tune(
+            robot,
+            trials,
+            seed,
+            direction,
+            steps,
+            randomize,
+            engine=session,
+            progress=progress,
+            start=first,
+            confirm=confirm,
+            sampler=sampler,
+        )
     elapsed = time.perf_counter() - t0
     recs = result["trials"]
     good = [r for r in recs if T.feasible(r, direction)]
@@ -381,6 +440,8 @@ def tune_command(
         "feasible": len(good),
         "seed": seed,
         "randomize": randomize,
+        "confirm": confirm,
+        "sampler": sampler,
         "steps": steps,
         "engine": engine,
         "elapsed_s": round(elapsed, 2),
@@ -409,11 +470,11 @@ def kick_command(
         0.0, "--zmp-inset", help="ZMP this far from the stance sole's centre, toward the middle (mm)."
     ),
     pelvis_height: float = typer.Option(
-        _D.pelvis_height_mm, "--pelvis-height", help="Pelvis frame over the ground (mm)."
+        _K.pelvis_height_mm, "--pelvis-height", help="Pelvis frame over the ground (mm)."
     ),
-    hip_pitch: float = typer.Option(_D.hip_pitch_deg, "--hip-pitch", help="Torso lean forward at the hips (degrees)."),
+    hip_pitch: float = typer.Option(_K.hip_pitch_deg, "--hip-pitch", help="Torso lean forward at the hips (degrees)."),
     ankle_pitch: float = typer.Option(
-        _D.ankle_pitch_deg, "--ankle-pitch", help="Ankle pitch trim (degrees on id 15, mirrored)."
+        _K.ankle_pitch_deg, "--ankle-pitch", help="Ankle pitch trim (degrees on id 15, mirrored)."
     ),
     ankle_roll: float = typer.Option(0.0, "--ankle-roll", help="Ankle roll trim (degrees on id 17, mirrored)."),
     separation: Optional[float] = typer.Option(None, "--separation", help="Feet apart (mm; default: the init pose's)."),

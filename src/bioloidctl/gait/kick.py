@@ -40,14 +40,17 @@ PHASES = (
     "the shift back",
     "the settle",
 )
-_D = WalkParams()
+#: the kick's stance: the tuned walk's pelvis height, lean and ankle trim of session 11, with
+#: which the kick was made and checked in simulation (docs/walk.md); the walk's defaults have
+#: been re-tuned since, the kick keeps these
+KICK_STANCE = {"pelvis_height_mm": 191.4992, "hip_pitch_deg": 3.5588, "ankle_pitch_deg": 2.935}
 
 
 @dataclass(frozen=True)
 class KickParams:
     """The knobs of a kick (mm, degrees, seconds): ``foot`` kicks (``"r"`` or ``"l"``), reaching
     ``reach_mm`` ahead of the stance foot in ``kick_s`` from ``back_mm`` behind it, ``lift_mm``
-    off the ground. Pelvis, lean and trims default to the tuned walk's."""
+    off the ground. Pelvis, lean and ankle trim default to :data:`KICK_STANCE`."""
 
     foot: str = "r"
     reach_mm: float = 45.0
@@ -57,9 +60,9 @@ class KickParams:
     shift_s: float = 1.0
     lift_s: float = 0.5
     zmp_inset_mm: float = 0.0
-    pelvis_height_mm: float = _D.pelvis_height_mm
-    hip_pitch_deg: float = _D.hip_pitch_deg
-    ankle_pitch_deg: float = _D.ankle_pitch_deg
+    pelvis_height_mm: float = KICK_STANCE["pelvis_height_mm"]
+    hip_pitch_deg: float = KICK_STANCE["hip_pitch_deg"]
+    ankle_pitch_deg: float = KICK_STANCE["ankle_pitch_deg"]
     ankle_roll_deg: float = 0.0
     separation_mm: float | None = None
     rate_hz: float = 100.0

@@ -5,7 +5,8 @@ inside the feet and its servos within the AX-12A's continuous rating, and goes w
 to go. The optimiser is Optuna's (TPE by default, seeded: the same seed, the same trials).
 
 Speeds are measured, not commanded: the torso's travel in the walk's direction over the time the
-pages play (the walk's settle and the hold after it excluded), as for ROBOTIS' page 32
+pages play (the walk's settle and the hold after it excluded), the robot standing in the walk's
+first pose when they start, as ROBOTIS' page 32 is measured from its Walk Ready pose
 (:func:`page_speed`), so the two compare in the same simulator.
 """
 
@@ -20,17 +21,47 @@ import numpy as np
 
 from ..errors import BioloidError, UsageError
 from ..model.robot import Robot
-from .walk import MAX_SPEED_DEG_S, WalkError, WalkParams, generate
+from . import footsteps as fsmod
+from .walk import MAX_SPEED_DEG_S, NO_LOAD_DEG_S, WalkError, WalkParams, generate
 
 #: the directions a tune walks, and the step knob that sets where it goes
 DIRECTIONS = ("forward", "backward", "left", "right", "turn")
-#: the share of the AX-12A's no-load speed a candidate's fastest joint may use: the rest is room
-#: for the same walk with a turn, a trim or a sideways step (the generator refuses beyond 100 %)
-SPEED_HEADROOM = 0.85
+#: the share of the generator's joint-speed bound (413°/s, what ROBOTIS' page 32 commands) a
+#: candidate's fastest joint may use: the AX-12A's no-load 354°/s (86 %); the rest is room for the
+#: same walk with a turn, a trim or a sideways step (the generator refuses beyond 100 %)
+SPEED_HEADROOM = NO_LOAD_DEG_S / MAX_SPEED_DEG_S
 #: how far a candidate's measured progress may miss its plan (a share of it)
 REACH_TOLERANCE = 0.10
 #: seconds the simulation holds the last pose after the pages (not counted in a speed)
 HOLD_S = 0.5
+#: what a forward candidate (the defaults' search) must also generate, 4 steps each: the same
+#: knobs with a sideways step or a turn instead (``walk --lateral 15 --step-length 0``,
+#: ``walk --turn 10``), as a user asks of the defaults
+VARIANTS = (
+    {"lateral_mm": 15.0, "step_length_mm": 0.0},
+    {"lateral_mm": -15.0, "step_length_mm": 0.0},
+    {"turn_deg": 10.0},
+    {"turn_deg": -10.0},
+    {"turn_deg": 10.0, "step_length_mm": 0.0},
+)
+#: what a forward candidate must also walk in simulation, within :data:`REACH_TOLERANCE` of its
+#: path: a plan of straight, turning and sideways steps (dx, dy mm, dθ °, the step's time or
+#: ``None``; examples/walk/plan.jsonl)
+PLAN_CHECK = (
+    *[(35.0, 0.0, 0.0, None)] * 3,
+    *[(35.0, 0.0, 8.0, None)] * 3,
+    *[(35.0, 0.0, 0.0, None)] * 2,
+    *[(20.0, 10.0, 0.0, None)] * 2,
+    *[(35.0, 0.0, 0.0, 0.4)] * 2,
+)
+#: ``walk tune --sampler``: Optuna's TPE (a global search) or CMA-ES (from the first candidate);
+#: CMA-ES's first step, a share of each knob's range
+SAMPLERS = ("tpe", "cmaes")
+CMAES_SIGMA = 0.1
+#: ``walk tune --confirm``: how many of the fastest qualified candidates are confirmed, and the
+#: offset of the confirmation runs' seed from the search's (runs the search did not see)
+CONFIRM_TOP = 10
+CONFIRM_SEED = 100_000
 #: the servos' torque bound (N·m), held against each servo's RMS torque over the walk (a
 #: continuous rating is thermal): the AX-12A's 0.3 N·m (ROBOTIS advises loads of at most 1/5 of
 #: the stall torque) × 1.25, since ROBOTIS' own forward walk (page 32) reaches 0.36 N·m RMS on the
@@ -52,14 +83,17 @@ class Knob:
 #: the search space (mm, degrees, seconds); the step knob of each direction is added to it
 SPACE = (
     Knob("period_s", 0.24, 0.6),
-    Knob("double_support", 0.1, 0.35),
+    Knob("double_support", 0.05, 0.35),
     Knob("foot_lift_mm", 10.0, 30.0),
-    Knob("pelvis_height_mm", 178.0, 198.0),
+    Knob("pelvis_height_mm", 178.0, 205.0),
     Knob("hip_pitch_deg", -4.0, 12.0),
     Knob("zmp_inset_mm", 4.0, 20.0),
     Knob("arm_swing", 0.0, 1.0),
     Knob("ankle_pitch_deg", -3.0, 3.0),
     Knob("compliance", 2, 5, integer=True),
+    Knob("swing_ramp", 0.25, 0.5),
+    Knob("hold_s", 0.0, 0.5),
+    Knob("shift", 0.5, 1.2),
 )
 #: per direction: the knob that moves the robot, its range, and which way its travel counts
 STEP_KNOB = {
@@ -82,6 +116,13 @@ def _params(values: dict[str, Any], steps: int) -> tuple[WalkParams, int]:
     from .report import LEG_COMPLIANCE
 
     return WalkParams(**kw), int(values.get("compliance", LEG_COMPLIANCE))
+
+
+def _candidate(values: dict[str, Any], direction: str, steps: int) -> tuple[WalkParams, int]:
+    """A candidate's walk knobs and legs' compliance: a sideways walk or a turn in place does not
+    also step forward."""
+    still = {"step_length_mm": 0.0} if direction in ("left", "right", "turn") else {}
+    return _params({**still, **values}, steps)
 
 
 def walk_motion(robot: Robot, p: WalkParams, compliance: int, moves=None):
@@ -126,22 +167,43 @@ def evaluate(
     (or ``turn_deg_s``: measured progress over the pages' time), ``planned`` and ``reached``
     (progress commanded and measured, mm or °), ``reach`` (their ratio), ``drift`` (progress off
     the direction: mm sideways, or mm of travel for a turn), ``zmp_margin_p5_mm``,
-    ``max_torque_nm``, ``overload_ids``, and ``why`` when not ``ok``."""
+    ``max_torque_nm``, ``overload_ids``, ``why`` when not ``ok``, and ``variant_error`` when a
+    forward candidate's knobs do not also generate a sideways walk or a turn (:data:`VARIANTS`)
+    or walk :data:`PLAN_CHECK` within :data:`REACH_TOLERANCE` (``plan_error_share``)."""
     from ..errors import SimulationError
     from ..sim import jobs
 
     _, axis, sign = STEP_KNOB[direction]
     rec: dict[str, Any] = {"params": dict(values), "ok": False, "stood": False, "stood_fraction": 0.0}
-    try:  # a sideways walk or a turn in place does not also step forward
-        still = {"step_length_mm": 0.0} if direction in ("left", "right", "turn") else {}
-        p, compliance = _params({**still, **values}, steps)
+    try:
+        p, compliance = _candidate(values, direction, steps)
         m, w = walk_motion(robot, p, compliance)
     except (WalkError, UsageError, ValueError) as exc:
         rec["why"] = f"not generated: {exc}"
         return rec
+    if direction == "forward":  # the defaults' search: the same knobs must also walk sideways and turn
+        for change in VARIANTS:
+            try:
+                generate(robot, dataclasses.replace(p, steps=4, **change))
+            except WalkError as exc:
+                what = ", ".join(f"{k} {v:g}" for k, v in change.items())
+                rec["variant_error"] = f"not generated with {what}: {exc}"
+                break
+        else:
+            try:
+                got = follow_plan(robot, values, [fsmod.Move(*m) for m in PLAN_CHECK])
+            except (WalkError, SimulationError) as exc:
+                rec["variant_error"] = f"the plan check: {exc}"
+            else:
+                rec["plan_error_share"] = got["error_share"]
+                if got["fell"] or got["error_share"] > REACH_TOLERANCE:
+                    rec["variant_error"] = (
+                        f"the plan check: {'fell' if got['fell'] else 'off'} by {got['error_share']:.1%} of its path"
+                    )
     planned = _planned(w, axis)
     try:
-        job = jobs.motion_job(robot, m, 1, hold_s=HOLD_S, start="stand", source="tune", from_="init")
+        # standing in the walk's first pose, as page 32 starts from Walk Ready (page_speed)
+        job = jobs.motion_job(robot, m, 1, hold_s=HOLD_S, start="stand", source="tune", from_="first")
         res = jobs.run(robot, job)
     except SimulationError as exc:
         rec["why"] = f"not simulated: {exc}"
@@ -215,8 +277,10 @@ def _planned(w, axis: str) -> float:
 def score(rec: dict[str, Any], direction: str) -> float:
     """What the search maximises: the measured speed (mm/s; °/s for a turn) of a candidate that
     stood in every run, kept its servos within the continuous rating and reached its plan within
-    :data:`REACH_TOLERANCE` without drifting more than a quarter of its progress sideways; otherwise below zero, by
-    how far it missed (so the search is led back toward walks that stand)."""
+    :data:`REACH_TOLERANCE` without drifting more than a quarter of its progress sideways, kept its
+    joints within :data:`SPEED_HEADROOM` and (forward) also generates sideways and turning
+    (:data:`VARIANTS`) and walks :data:`PLAN_CHECK`; otherwise below zero, by how far it missed
+    (so the search is led back toward walks that stand)."""
     if not rec.get("ok"):
         return -1000.0
     key = "turn_deg_s" if direction == "turn" else "speed_mm_s"
@@ -231,6 +295,8 @@ def score(rec: dict[str, Any], direction: str) -> float:
     fast = rec.get("max_joint_speed_deg_s")
     if fast is not None and fast > SPEED_HEADROOM * MAX_SPEED_DEG_S:  # no room left for a turn or a trim
         penalty += (fast - SPEED_HEADROOM * MAX_SPEED_DEG_S) * 2.0
+    if rec.get("variant_error"):  # the same knobs do not walk sideways or turn
+        penalty += 50.0
     prog = abs(float(rec.get("reached", 0.0)))
     if direction != "turn" and prog > 0 and abs(rec.get("drift", 0.0)) > 0.25 * prog:
         penalty += 50.0 * abs(rec["drift"]) / prog
@@ -248,13 +314,15 @@ def _space(direction: str) -> tuple[Knob, ...]:
     return (STEP_KNOB[direction][0], *SPACE)
 
 
-def require_extras():
-    """Optuna (the ``tune`` extra) and MuJoCo (``sim``), or one line naming the extra to install.
-    Returns the ``optuna`` module."""
+def require_extras(sampler: str = "tpe"):
+    """Optuna (the ``tune`` extra; with ``sampler="cmaes"`` also the ``cmaes`` package) and MuJoCo
+    (``sim``), or one line naming the extra to install. Returns the ``optuna`` module."""
     from ..optional import require
     from ..sim import require_mujoco
 
     optuna = require("optuna", "walk tune needs Optuna: pip install 'bioloidctl[tune]'")
+    if sampler == "cmaes":
+        require("cmaes", "walk tune --sampler cmaes needs the cmaes package: pip install 'bioloidctl[tune]'")
     require_mujoco()
     return optuna
 
@@ -270,20 +338,29 @@ def tune(
     storage: Any = None,
     progress: Callable[[int, dict[str, Any]], None] | None = None,
     start: dict[str, Any] | None = None,
+    confirm: int = 0,
+    confirm_top: int = CONFIRM_TOP,
+    sampler: str = "tpe",
 ) -> dict[str, Any]:
     """Search the walk's knobs (:data:`SPACE` and the direction's step) with Optuna's TPE sampler
-    (seeded): ``trials`` candidates, each :func:`evaluate`-d with ``randomize`` randomised runs,
+    (seeded; ``sampler="cmaes"``: CMA-ES from the first candidate, :data:`CMAES_SIGMA` of each
+    knob's range its first step, to refine a known walk): ``trials`` candidates, each
+    :func:`evaluate`-d with ``randomize`` randomised runs,
     ``engine`` a :class:`~bioloidctl.engines.LocalSession` or
     :class:`~bioloidctl.engines.DaskSession` evaluating ``engine.width`` candidates at a time
     (Optuna's ask-and-tell in batches; default: here, one at a time), ``storage`` an Optuna
     storage (default: in memory, in this process: the study lives here and only the
     evaluations travel), ``start`` a first candidate to try (default: the built-in
-    defaults). Returns ``{"best": record | None, "trials": [records], "direction", "seed", …}``."""
-    optuna = require_extras()
+    defaults). ``confirm`` > 0: the ``confirm_top`` fastest candidates that qualified are each
+    replayed under ``confirm`` more randomised runs (seeds the search did not use) and the best is
+    the fastest of those that stood in the most of them (a search keeps the candidates that got
+    through its own few runs, some by luck); each gets ``confirmed`` ``{"runs", "stood_fraction",
+    "seed"}``. Returns ``{"best": record | None, "trials": [records], "direction", "seed", …}``."""
+    if sampler not in SAMPLERS:
+        raise UsageError(f"{sampler!r}: use {' or '.join(SAMPLERS)}", where="--sampler")
+    optuna = require_extras(sampler)
     optuna.logging.set_verbosity(optuna.logging.WARNING)
     knobs = _space(direction)
-    sampler = optuna.samplers.TPESampler(seed=seed, n_startup_trials=min(8, max(2, trials // 3)))
-    study = optuna.create_study(direction="maximize", sampler=sampler, storage=storage)
     first = dict(start or {})
     defaults = WalkParams()
     from .report import LEG_COMPLIANCE
@@ -292,7 +369,20 @@ def tune(
     base["compliance"] = LEG_COMPLIANCE
     knob0 = knobs[0]
     base[knob0.name] = min(max(base[knob0.name], knob0.low), knob0.high) if base[knob0.name] else knob0.low
-    study.enqueue_trial({**base, **{k: v for k, v in first.items() if k in base}})
+    rng = {k.name: (k.low, k.high) for k in knobs}  # a start outside a knob's range: its nearest end
+    base |= {k: type(base[k])(min(max(v, rng[k][0]), rng[k][1])) for k, v in first.items() if k in base}
+    if sampler == "cmaes":
+        import warnings
+
+        with warnings.catch_warnings():  # x0 is deprecated in Optuna 4.9 (to go in 6.0) and still works
+            warnings.simplefilter("ignore")
+            chosen = optuna.samplers.CmaEsSampler(
+                x0=dict(base), sigma0=CMAES_SIGMA, seed=seed, n_startup_trials=0, warn_independent_sampling=False
+            )
+    else:
+        chosen = optuna.samplers.TPESampler(seed=seed, n_startup_trials=min(8, max(2, trials // 3)))
+    study = optuna.create_study(direction="maximize", sampler=chosen, storage=storage)
+    study.enqueue_trial(base)
     records: list[dict[str, Any]] = []
     width = engine.width if engine is not None else 1
     done = 0
@@ -318,6 +408,8 @@ def tune(
     good = [r for r in records if feasible(r, direction)]
     key = "turn_deg_s" if direction == "turn" else "speed_mm_s"
     best = max(good, key=lambda r: r.get(key, 0.0)) if good else None
+    if confirm and good:
+        best = _confirm(robot, good, direction, steps, confirm, seed + CONFIRM_SEED, confirm_top, engine)
     return {
         "direction": direction,
         "seed": seed,
@@ -325,8 +417,27 @@ def tune(
         "steps": steps,
         "randomize": randomize,
         "best": best,
-        "sampler": "optuna TPE",
+        "sampler": "optuna CMA-ES" if sampler == "cmaes" else "optuna TPE",
+        "confirm": confirm,
     }
+
+
+def _confirm(robot, good, direction, steps, runs, seed, top, engine) -> dict[str, Any]:
+    """The fastest of the ``top`` fastest ``good`` records that stands in the most of ``runs``
+    randomised runs from ``seed`` (each record gets ``confirmed``)."""
+    from ..sim import jobs
+
+    key = _key(direction)
+    ranked = sorted(good, key=lambda r: -r.get(key, 0.0))[:top]
+    mapper = engine.mapper if engine is not None else None
+    for r in ranked:
+        p, compliance = _candidate(r["params"], direction, steps)
+        m, _ = walk_motion(robot, p, compliance)
+        job = jobs.motion_job(robot, m, 1, hold_s=HOLD_S, start="stand", source="tune", from_="first")
+        rz = jobs.randomized(robot, job, runs, seed, 0.0, True, mapper)
+        r["confirmed"] = {"runs": rz["runs"], "stood_fraction": rz["stood_fraction"], "seed": seed}
+    most = max(r["confirmed"]["stood_fraction"] for r in ranked)
+    return next(r for r in ranked if r["confirmed"]["stood_fraction"] == most)
 
 
 def _suggest(trial, knobs: tuple[Knob, ...]) -> dict[str, Any]:
@@ -351,6 +462,7 @@ def params_file(best: dict[str, Any], direction: str) -> dict[str, Any]:
         "stood_fraction": best.get("stood_fraction"),
         "reach": best.get("reach"),
         "trial": best.get("trial"),
+        **({"confirmed": best["confirmed"]} if "confirmed" in best else {}),
     }
 
 
@@ -396,14 +508,23 @@ def _markdown(result: dict[str, Any], command: str | None) -> str:
     ]
     if command:
         lines += ["    " + command, ""]
+    if result.get("confirm") and result["best"] is not None:
+        c = result["best"].get("confirmed", {})
+        lines += [
+            f"The {min(CONFIRM_TOP, len(good))} fastest were each replayed under {result['confirm']} more "
+            f"randomised runs (column confirmed); the best, trial {result['best']['trial']}, stood in "
+            f"{c.get('stood_fraction')} of them.",
+            "",
+        ]
     knobs = [k.name for k in _space(direction)]
     lines += [
-        f"| trial | {unit} | reach | stood | " + " | ".join(knobs) + " |",
-        "|---" * (4 + len(knobs)) + "|",
+        f"| trial | {unit} | reach | stood | confirmed | " + " | ".join(knobs) + " |",
+        "|---" * (5 + len(knobs)) + "|",
     ]
     for r in good[:10]:
         vals = " | ".join(f"{r['params'].get(k, '')}" for k in knobs)
-        lines.append(f"| {r['trial']} | {r.get(key)} | {r.get('reach')} | {r['stood_fraction']} | {vals} |")
+        conf = r.get("confirmed", {}).get("stood_fraction", "")
+        lines.append(f"| {r['trial']} | {r.get(key)} | {r.get('reach')} | {r['stood_fraction']} | {conf} | {vals} |")
     lines += ["", "![Speed per trial](trials.png)", ""]
     return "\n".join(lines)
 

@@ -7,14 +7,15 @@ pelvis and soles use the report's axes (x left, y up, z forward), so their uprig
 the ground frame is :data:`R_ALIGN`. The pelvis orientation is yaw ψ about z, then pitch θ about
 its own y (left; + leans forward), then roll φ about its own x (forward): ``Rz(ψ) Ry(θ) Rx(φ)``.
 
-Timeline (``T`` the period of one step, ``d`` the double-support ratio): a hold of
-:data:`HOLD_S` with the ZMP between the feet, a start shift of ``T`` moving it onto the first
+Timeline (``T`` the period of one step, ``d`` the double-support ratio): a hold of ``hold_s``
+with the ZMP between the feet, a start shift of ``shift × T`` moving it onto the first
 stance foot (cosine profile), then for every footfall a single support of ``(1 − d) T`` (the
-swing foot on a cycloid, lifted by ``foot_lift``) and a double support of ``d T`` (the ZMP moving
+swing foot's travel on :func:`~.swing.ramped` — a cycloid with ``swing_ramp = ½`` — and its
+lift a cosine arch of ``foot_lift``) and a double support of ``d T`` (the ZMP moving
 linearly to the foot that landed). The ZMP's target on a stance foot is its sole's centre moved
 ``zmp_inset`` toward the body's middle: a smaller sideways sway, which in simulation is what
 keeps the walk from rocking over (docs/walk.md); after the closing footfall the ZMP returns between the feet
-over ``T`` and the walk holds ``settle`` seconds. The CoM follows from the ZMP by cart-table
+over ``shift × T`` and the walk holds ``settle`` seconds. The CoM follows from the ZMP by cart-table
 preview control at the height of the walk's nominal pose; the pelvis is then moved (three
 fixed-point passes) so that the whole-body CoM of the mass model follows that CoM.
 """
@@ -39,13 +40,17 @@ from ..model import pose as posemod
 from ..model.robot import Robot
 from . import footsteps as fsmod
 from .preview import PreviewController
-from .swing import cycloid, lift, smoothstep
+from .swing import lift, ramped, smoothstep
 
 #: the upright pelvis/sole axes (x left, y up, z forward) in the ground frame (x fwd, y left, z up)
 R_ALIGN = np.array([[0.0, 0.0, 1.0], [1.0, 0.0, 0.0], [0.0, 1.0, 0.0]])
 HOLD_S = 0.5
 #: the AX-12A's no-load speed at 12 V: 59 rpm
-MAX_SPEED_DEG_S = 59.0 * 6.0
+NO_LOAD_DEG_S = 59.0 * 6.0
+#: the fastest joint move a walk may command: ROBOTIS' own forward walk (page 32 of the official
+#: Premium type A file, played as the CM-510 plays it) commands its knees at 413°/s, 117 % of the
+#: no-load speed, and lets the servos lag; a walk refused beyond that would reject ROBOTIS' own
+MAX_SPEED_DEG_S = 413.0
 #: a jump between samples beyond this is a switch of IK branch
 BRANCH_JUMP_DEG = 25.0
 ARM_IDS = {"r": (1, 3, 5), "l": (2, 4, 6)}
@@ -63,29 +68,38 @@ class WalkParams:
     arm swing and the ankle trim are a tuning run's best (``walk tune``; :data:`TUNED_BY`)."""
 
     steps: int = 8
-    step_length_mm: float = 40.3917
+    step_length_mm: float = 50.4717
     lateral_mm: float = 0.0
     turn_deg: float = 0.0
-    period_s: float = 0.3233
-    double_support: float = 0.1082
-    foot_lift_mm: float = 13.7869
-    pelvis_height_mm: float = 191.4992
-    hip_pitch_deg: float = 3.5588
+    period_s: float = 0.3098
+    double_support: float = 0.1103
+    foot_lift_mm: float = 11.8054
+    pelvis_height_mm: float = 194.6292
+    hip_pitch_deg: float = 4.6598
     torso_roll_deg: float = 0.0
-    ankle_pitch_deg: float = 2.935
+    ankle_pitch_deg: float = 0.1116
     ankle_roll_deg: float = 0.0
-    arm_swing: float = 0.1088
-    zmp_inset_mm: float = 5.6906
+    arm_swing: float = 0.2781
+    zmp_inset_mm: float = 5.3903
     separation_mm: float | None = None
     lead: str = "auto"
     rate_hz: float = 100.0
     preview_s: float = 1.0
     settle_s: float = 1.0
+    #: the swing foot's travel: share of the swing spent speeding up (and slowing down), ½ a cycloid
+    swing_ramp: float = 0.3683
+    #: the hold before the start shift (s), the ZMP between the feet
+    hold_s: float = 0.3965
+    #: the start and stop shifts of the ZMP onto the first stance foot and back (× the period)
+    shift: float = 1.0001
 
 
 #: the command whose best candidate the defaults are (docs/walk.md: what it measured); the legs'
 #: compliance level it chose, 4, is the pages' default (``gait.report.LEG_COMPLIANCE``)
-TUNED_BY = "bioloidctl walk tune --trials 300 --steps 20 --randomize 4 --seed 2"
+TUNED_BY = (
+    "bioloidctl walk tune --sampler cmaes --start examples/walk/forward-tpe.json --trials 300 --steps 20 "
+    "--randomize 4 --seed 2 --confirm 20"
+)
 
 #: a parameters file's keys: every :class:`WalkParams` field, and the legs' compliance level of the
 #: pages written (``walk --compliance``)
@@ -253,8 +267,9 @@ def timeline(plan: fsmod.Plan, p: WalkParams) -> _Timeline:
     d = p.double_support
     n_ff = len(plan.steps)
     Ts = list(plan.periods) if plan.periods is not None else [p.period_s] * n_ff
-    T = Ts[0]
-    total = HOLD_S + T + sum(Ts[:-1]) + Ts[-1] * (1.0 - d) + Ts[-1] + p.settle_s
+    T0 = Ts[0] * p.shift  # the start shift
+    T1 = Ts[-1] * p.shift  # the stop shift
+    total = p.hold_s + T0 + sum(Ts[:-1]) + Ts[-1] * (1.0 - d) + T1 + p.settle_s
     K = round(total * p.rate_hz) + 1
     t = np.arange(K) / p.rate_hz
     cur = {s: np.array([f.x, f.y, 0.0, f.yaw]) for s, f in plan.start.items()}
@@ -270,10 +285,10 @@ def timeline(plan: fsmod.Plan, p: WalkParams) -> _Timeline:
     mid0 = (cur["r"][:2] + cur["l"][:2]) / 2.0
     first_stance = "r" if plan.steps[0].side == "l" else "l"
     zmp[:] = mid0
-    t0 = HOLD_S
-    sel = (t >= t0) & (t < t0 + T)
-    zmp[sel] = mid0 + smoothstep((t[sel] - t0) / T)[:, None] * (zp(first_stance, cur[first_stance]) - mid0)
-    t0 += T
+    t0 = p.hold_s
+    sel = (t >= t0) & (t < t0 + T0)
+    zmp[sel] = mid0 + smoothstep((t[sel] - t0) / T0)[:, None] * (zp(first_stance, cur[first_stance]) - mid0)
+    t0 += T0
     for i, fs in enumerate(plan.steps):
         stance = "r" if fs.side == "l" else "l"
         last = i == n_ff - 1
@@ -282,7 +297,7 @@ def timeline(plan: fsmod.Plan, p: WalkParams) -> _Timeline:
         a, b = cur[fs.side].copy(), np.array([fs.x, fs.y, 0.0, fs.yaw])
         sel = (t >= t0) & (t < t0 + tss)
         s = (t[sel] - t0) / tss
-        f = cycloid(s)[:, None]
+        f = ramped(s, p.swing_ramp)[:, None]
         feet[fs.side][sel, 0:2] = a[:2] + f * (b[:2] - a[:2])
         feet[fs.side][sel, 3] = a[3] + f[:, 0] * (b[3] - a[3])
         feet[fs.side][sel, 2] = lift(s, p.foot_lift_mm)
@@ -301,9 +316,9 @@ def timeline(plan: fsmod.Plan, p: WalkParams) -> _Timeline:
             t0 = t1 + tds
         else:
             mid = (cur["r"][:2] + cur["l"][:2]) / 2.0
-            sel = (t >= t1) & (t < t1 + T)
-            zmp[sel] = zs + smoothstep((t[sel] - t1) / T)[:, None] * (mid - zs)
-            zmp[t >= t1 + T] = mid
+            sel = (t >= t1) & (t < t1 + T1)
+            zmp[sel] = zs + smoothstep((t[sel] - t1) / T1)[:, None] * (mid - zs)
+            zmp[t >= t1 + T1] = mid
     knobs = f"step {p.step_length_mm:g} mm, lift {p.foot_lift_mm:g} mm"
     return _Timeline(t, feet, zmp, support, step, knobs=knobs)
 
@@ -505,6 +520,9 @@ def _check_params(p: WalkParams) -> None:
         ("--zmp-inset", p.zmp_inset_mm, 0.0, 25.0),
         ("--preview", p.preview_s, 0.1, 3.0),
         ("--settle", p.settle_s, 0.0, 10.0),
+        ("--swing-ramp", p.swing_ramp, 0.1, 0.5),
+        ("--hold", p.hold_s, 0.0, 10.0),
+        ("--shift", p.shift, 0.25, 4.0),
     ]
     check_ranges(checks, p.separation_mm)
     if not 1 <= p.steps <= fsmod.MAX_STEPS:
@@ -542,7 +560,8 @@ def _check_angles(body: _Body, q: np.ndarray, tl: _Timeline, p: WalkParams) -> N
         k, j = map(int, np.argwhere(speed > MAX_SPEED_DEG_S)[0])
         raise WalkError(
             f"{tl.where(k + 1)}: id {ids[j]} needs {speed[k, j]:.1f}°/s, "
-            f"{speed[k, j] - MAX_SPEED_DEG_S:.1f}°/s beyond the AX-12A's {MAX_SPEED_DEG_S:.0f}°/s ({tl.slower})"
+            f"{speed[k, j] - MAX_SPEED_DEG_S:.1f}°/s beyond {MAX_SPEED_DEG_S:.0f}°/s, the fastest ROBOTIS' "
+            f"forward walk commands ({tl.slower})"
         )
 
 
@@ -587,4 +606,14 @@ def _summary(w: Walk, zmp_model: np.ndarray) -> dict[str, Any]:
     }
 
 
-__all__ = ["MAX_SPEED_DEG_S", "Walk", "WalkError", "WalkParams", "check_ranges", "generate", "timeline", "whole_body"]
+__all__ = [
+    "MAX_SPEED_DEG_S",
+    "NO_LOAD_DEG_S",
+    "Walk",
+    "WalkError",
+    "WalkParams",
+    "check_ranges",
+    "generate",
+    "timeline",
+    "whole_body",
+]

@@ -41,6 +41,11 @@ def keyframe_indices(q: np.ndarray, tol_deg: float, min_ticks: int, max_ticks: i
             j = nxt
         keys.append(j)
         i = j
+    if len(keys) > 2 and keys[-1] - keys[-2] < min_ticks:  # a tail shorter than a step may be
+        if keys[-1] - min_ticks - keys[-3] >= min_ticks:
+            keys[-2] = keys[-1] - min_ticks  # the key before it moved back: both steps long enough
+        else:
+            del keys[-2]  # merged: shorter than two minimum steps, so within the longest
     return keys
 
 
