@@ -405,7 +405,10 @@ def tune_command(
                 best_so_far.append(rec.get("turn_deg_s" if direction == "turn" else "speed_mm_s") or 0.0)
             if update is not None:
                 b = f"best {max(best_so_far):.1f}" if best_so_far else "none stands yet"
-                update(done, description=f"trial {done}/{trials} ({b})")
+                what = f"trial {done}/{trials} ({b})"
+                if confirm and done == trials and best_so_far:  # what comes next takes a while too
+                    what += f"; confirming the {T.CONFIRM_TOP} fastest under {confirm} more runs"
+                update(done, description=what)
 
         result = T.tune(
             robot,

@@ -191,7 +191,7 @@ def evaluate(
                 break
         else:
             try:
-                got = follow_plan(robot, values, [fsmod.Move(*m) for m in PLAN_CHECK])
+                got = follow_plan(robot, values, [fsmod.Move(*mv) for mv in PLAN_CHECK])
             except (WalkError, SimulationError) as exc:
                 rec["variant_error"] = f"the plan check: {exc}"
             else:
@@ -202,8 +202,7 @@ def evaluate(
                     )
     planned = _planned(w, axis)
     try:
-        # standing in the walk's first pose, as page 32 starts from Walk Ready (page_speed)
-        job = jobs.motion_job(robot, m, 1, hold_s=HOLD_S, start="stand", source="tune", from_="first")
+        job = _job(robot, m)
         res = jobs.run(robot, job)
     except SimulationError as exc:
         rec["why"] = f"not simulated: {exc}"
@@ -422,6 +421,14 @@ def tune(
     }
 
 
+def _job(robot: Robot, m):
+    """A candidate's pages as the simulation plays them: standing in the walk's first pose, as page
+    32 starts from Walk Ready (:func:`page_speed`), then holding :data:`HOLD_S`."""
+    from ..sim import jobs
+
+    return jobs.motion_job(robot, m, 1, hold_s=HOLD_S, start="stand", source="tune", from_="first")
+
+
 def _confirm(robot, good, direction, steps, runs, seed, top, engine) -> dict[str, Any]:
     """The fastest of the ``top`` fastest ``good`` records that stands in the most of ``runs``
     randomised runs from ``seed`` (each record gets ``confirmed``)."""
@@ -433,8 +440,7 @@ def _confirm(robot, good, direction, steps, runs, seed, top, engine) -> dict[str
     for r in ranked:
         p, compliance = _candidate(r["params"], direction, steps)
         m, _ = walk_motion(robot, p, compliance)
-        job = jobs.motion_job(robot, m, 1, hold_s=HOLD_S, start="stand", source="tune", from_="first")
-        rz = jobs.randomized(robot, job, runs, seed, 0.0, True, mapper)
+        rz = jobs.randomized(robot, _job(robot, m), runs, seed, 0.0, True, mapper)
         r["confirmed"] = {"runs": rz["runs"], "stood_fraction": rz["stood_fraction"], "seed": seed}
     most = max(r["confirmed"]["stood_fraction"] for r in ranked)
     return next(r for r in ranked if r["confirmed"]["stood_fraction"] == most)
