@@ -107,12 +107,9 @@ def _in_simulation(robot) -> dict:
     from bioloidctl.motion import mtn
 
     page = tune.page_speed(robot, mtn.load(official))
-    p = WalkParams()
-    values = {k.name: getattr(p, k.name) for k in tune.SPACE if k.name != "compliance"}
-    values |= {"step_length_mm": p.step_length_mm, "compliance": report.LEG_COMPLIANCE}
     t = time.perf_counter()
-    with LocalSession() as s:
-        rec = tune.evaluate(robot, values, "forward", steps=20, randomize=10, seed=100, mapper=s.mapper)
+    with LocalSession() as s:  # {}: the built-in defaults and the pages' leg compliance
+        rec = tune.evaluate(robot, {}, "forward", steps=20, randomize=10, seed=100, mapper=s.mapper)
     return {
         "tuned_speed_mm_s": rec["speed_mm_s"],
         "tuned_stood_fraction": rec["stood_fraction"],

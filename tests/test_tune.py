@@ -56,7 +56,7 @@ def test_the_report_folder(cli, tmp_path):
     assert "walk tune --trials 4" in (d / "report.md").read_text()
 
 
-def test_confirm_replays_the_fastest_under_unseen_runs(cli, tmp_path, robot):
+def test_confirm_replays_the_fastest_under_unseen_runs(cli, tmp_path, robot, monkeypatch):
     d = tmp_path / "rep"
     r = cli("walk", "tune", "--trials", "4", "--randomize", "1", "--confirm", "2", "-o", str(d))
     assert r.code == 0, r.err
@@ -65,30 +65,22 @@ def test_confirm_replays_the_fastest_under_unseen_runs(cli, tmp_path, robot):
     assert json.loads((d / "params.json").read_text())["confirmed"] == s["confirmed"]
     assert "| confirmed |" in (d / "report.md").read_text()
     # the choice: the fastest of those that stood in the most confirmation runs
-    recs = [
-        {"trial": i, "speed_mm_s": v, "params": {}, "confirmed": {"stood_fraction": f}}
-        for i, (v, f) in enumerate([(140.0, 0.5), (130.0, 1.0), (135.0, 1.0), (120.0, 0.0)])
-    ]
-    fake = {r["trial"]: r["confirmed"]["stood_fraction"] for r in recs}
-
     import bioloidctl.sim.jobs as jobs
 
-    calls = []
+    recs = [{"trial": i, "speed_mm_s": v, "params": {}} for i, v in enumerate([140.0, 130.0, 135.0, 120.0])]
+    stood = iter([0.5, 1.0, 1.0, 0.0])  # by speed, the order _confirm replays them: 140, 135, 130, 120
+    seeds = []
 
     def randomized(robot, job, runs, seed, push, from_start, mapper):
-        k = len(calls)
-        calls.append(seed)
-        return {"runs": runs, "stood_fraction": fake[order[k]]}
+        seeds.append(seed)
+        return {"runs": runs, "stood_fraction": next(stood)}
 
-    order = [0, 2, 1, 3]  # the records by speed, as _confirm replays them
-    orig, jobs.randomized = jobs.randomized, randomized
-    orig_wm, tune.walk_motion = tune.walk_motion, lambda *a, **k: (None, None)
-    orig_mj, jobs.motion_job = jobs.motion_job, lambda *a, **k: None
-    try:
-        best = tune._confirm(robot, recs, "forward", 4, 3, 7, 10, None)
-    finally:
-        jobs.randomized, tune.walk_motion, jobs.motion_job = orig, orig_wm, orig_mj
-    assert best["trial"] == 2 and calls == [7, 7, 7, 7]
+    monkeypatch.setattr(jobs, "randomized", randomized)
+    monkeypatch.setattr(jobs, "motion_job", lambda *a, **k: None)
+    monkeypatch.setattr(tune, "walk_motion", lambda *a, **k: (None, None))
+    best = tune._confirm(robot, recs, "forward", 4, 3, 7, 10, None)
+    assert best["trial"] == 2 and seeds == [7, 7, 7, 7]
+    monkeypatch.undo()
     r = cli("walk", "tune", "--confirm", "-1")
     assert r.code == 2 and "--confirm" in r.err
     # a sideways candidate is confirmed as it was searched: without the forward default's step

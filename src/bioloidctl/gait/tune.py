@@ -182,24 +182,7 @@ def evaluate(
         rec["why"] = f"not generated: {exc}"
         return rec
     if direction == "forward":  # the defaults' search: the same knobs must also walk sideways and turn
-        for change in VARIANTS:
-            try:
-                generate(robot, dataclasses.replace(p, steps=4, **change))
-            except WalkError as exc:
-                what = ", ".join(f"{k} {v:g}" for k, v in change.items())
-                rec["variant_error"] = f"not generated with {what}: {exc}"
-                break
-        else:
-            try:
-                got = follow_plan(robot, values, [fsmod.Move(*mv) for mv in PLAN_CHECK])
-            except (WalkError, SimulationError) as exc:
-                rec["variant_error"] = f"the plan check: {exc}"
-            else:
-                rec["plan_error_share"] = got["error_share"]
-                if got["fell"] or got["error_share"] > REACH_TOLERANCE:
-                    rec["variant_error"] = (
-                        f"the plan check: {'fell' if got['fell'] else 'off'} by {got['error_share']:.1%} of its path"
-                    )
+        _check_variants(robot, p, values, rec)
     planned = _planned(w, axis)
     try:
         job = _job(robot, m)
@@ -239,6 +222,30 @@ def evaluate(
         )
     rec["stood_fraction"] = round(sum(stood) / len(stood), 4)
     return rec
+
+
+def _check_variants(robot: Robot, p: WalkParams, values: dict[str, Any], rec: dict[str, Any]) -> None:
+    """Into ``rec``: ``variant_error`` when the knobs of ``p`` (from ``values``) do not generate each
+    of :data:`VARIANTS` or do not walk :data:`PLAN_CHECK` within :data:`REACH_TOLERANCE`, and the
+    plan's ``plan_error_share`` when it was walked."""
+    from ..errors import SimulationError
+
+    for change in VARIANTS:
+        try:
+            generate(robot, dataclasses.replace(p, steps=4, **change))
+        except WalkError as exc:
+            what = ", ".join(f"{k} {v:g}" for k, v in change.items())
+            rec["variant_error"] = f"not generated with {what}: {exc}"
+            return
+    try:
+        got = follow_plan(robot, values, [fsmod.Move(*mv) for mv in PLAN_CHECK])
+    except (WalkError, SimulationError) as exc:
+        rec["variant_error"] = f"the plan check: {exc}"
+        return
+    rec["plan_error_share"] = got["error_share"]
+    if got["fell"] or got["error_share"] > REACH_TOLERANCE:
+        how = "fell" if got["fell"] else "off"
+        rec["variant_error"] = f"the plan check: {how} by {got['error_share']:.1%} of its path"
 
 
 def follow_plan(robot: Robot, values: dict[str, Any], moves) -> dict[str, Any]:
@@ -517,7 +524,7 @@ def _markdown(result: dict[str, Any], command: str | None) -> str:
     if result.get("confirm") and result["best"] is not None:
         c = result["best"].get("confirmed", {})
         lines += [
-            f"The {min(CONFIRM_TOP, len(good))} fastest were each replayed under {result['confirm']} more "
+            f"The {sum('confirmed' in r for r in good)} fastest were each replayed under {result['confirm']} more "
             f"randomised runs (column confirmed); the best, trial {result['best']['trial']}, stood in "
             f"{c.get('stood_fraction')} of them.",
             "",
