@@ -58,6 +58,7 @@ def main() -> None:
     ref = dict(step_length_mm=30.0, period_s=0.6, double_support=0.2, foot_lift_mm=20.0, pelvis_height_mm=190.0)
     ref |= dict(hip_pitch_deg=0.0, ankle_pitch_deg=0.0, arm_swing=0.0, zmp_inset_mm=10.0)
     ref |= dict(swing_ramp=0.5, hold_s=0.5, shift=1.0)  # a cycloid swing, the 0.5 s hold, a one-period shift
+    ref |= dict(pelvis_yaw=0.0)  # the pelvis facing the feet
     w = generate(robot, WalkParams(**ref))
     tuned = generate(robot, WalkParams(steps=20))
     t = time.perf_counter()

@@ -80,6 +80,14 @@ def test_confirm_replays_the_fastest_under_unseen_runs(cli, tmp_path, robot, mon
     monkeypatch.setattr(tune, "walk_motion", lambda *a, **k: (None, None))
     best = tune._confirm(robot, recs, "forward", 4, 3, 7, 10, None)
     assert best["trial"] == 2 and seeds == [7, 7, 7, 7]
+    # and of those, one reaching its plan within CONFIRM_REACH (5 %) before one at the 10 % edge
+    for r, reach in zip(recs, [1.0, 0.99, 0.91, 1.0]):
+        r["reach"] = reach
+    stood = iter([0.5, 1.0, 1.0, 0.0])
+    assert tune._confirm(robot, recs, "forward", 4, 3, 7, 10, None)["trial"] == 1
+    recs[1]["reach"] = 1.08  # none close: the fastest of those that stood the most
+    stood = iter([0.5, 1.0, 1.0, 0.0])
+    assert tune._confirm(robot, recs, "forward", 4, 3, 7, 10, None)["trial"] == 2
     monkeypatch.undo()
     r = cli("walk", "tune", "--confirm", "-1")
     assert r.code == 2 and "--confirm" in r.err

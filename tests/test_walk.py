@@ -37,12 +37,12 @@ def default_walk(robot):
 REF = dict(
     step_length_mm=30.0, period_s=0.6, double_support=0.2, foot_lift_mm=20.0, pelvis_height_mm=190.0,
     hip_pitch_deg=0.0, ankle_pitch_deg=0.0, arm_swing=0.0, zmp_inset_mm=10.0, swing_ramp=0.5, hold_s=0.5,
-    shift=1.0,
+    shift=1.0, pelvis_yaw=0.0,
 )  # fmt: skip
 REF_FLAGS = [
     "--period", "0.6", "--double-support", "0.2", "--foot-lift", "20", "--pelvis-height", "190",
     "--hip-pitch", "0", "--ankle-pitch", "0", "--arm-swing", "0", "--zmp-inset", "10", "--compliance", "3",
-    "--swing-ramp", "0.5", "--hold", "0.5", "--shift", "1",
+    "--swing-ramp", "0.5", "--hold", "0.5", "--shift", "1", "--pelvis-yaw", "0",
 ]  # fmt: skip
 
 
@@ -176,9 +176,11 @@ def test_walk_mtn_validates_and_replays(cli, tmp_path, robot):
 
 def test_bad_walks_say_which_step_and_why(cli, tmp_path):
     out = tmp_path / "w.mtn"
-    r = cli("walk", "--steps", "3", "--step-length", "70", "--period", "1.5", "-o", str(out))
+    r = cli("walk", "--steps", "3", "--step-length", "80", "--period", "1.5", "-o", str(out))
     assert r.code == 1 and r.out == "" and not out.exists()
     assert r.err.startswith("error: step ") and "reach" in r.err and r.err.count("\n") == 1
+    r = cli("walk", "--steps", "3", "--step-length", "70", "--period", "1.5", "-o", str(out))
+    assert r.code == 1 and r.out == "" and not out.exists() and "IK branch switch" in r.err
     r = cli("walk", "--period", "0.2", "--steps", "3", "-o", str(out))
     assert r.code == 1 and "°/s" in r.err and "step" in r.err and not out.exists()
     r = cli("walk", "--steps", "2", "--distance", "100")
@@ -336,11 +338,50 @@ def test_the_joint_speed_bound_is_what_robotis_forward_walk_commands(robot):
     s11 = dict(
         step_length_mm=40.3917, period_s=0.3233, double_support=0.1082, foot_lift_mm=13.7869,
         pelvis_height_mm=191.4992, hip_pitch_deg=3.5588, ankle_pitch_deg=2.935, arm_swing=0.1088,
-        zmp_inset_mm=5.6906, hold_s=0.5, shift=1.0, steps=4,
+        zmp_inset_mm=5.6906, hold_s=0.5, shift=1.0, steps=4, pelvis_yaw=0.0,
     )  # fmt: skip
     slow = generate(robot, WalkParams(**s11, swing_ramp=1 / 3)).summary["max_joint_speed_deg_s"]
     fast = generate(robot, WalkParams(**s11, swing_ramp=0.5)).summary["max_joint_speed_deg_s"]
     assert slow < 0.93 * fast
+
+
+def test_the_pelvis_turns_with_the_stride(robot):
+    """--pelvis-yaw g: the pelvis's yaw is g × the angle of the line between the feet (right foot
+    ahead: it turns left, the right hip forward), so the hips follow the feet and the same step
+    needs less of the legs: the hip pitch sweeps less and the walk's fastest joint is slower; the
+    hip yaw servos turn the pelvis. The feet are where the plan puts them either way."""
+    ids = list(robot.motor_ids)
+    col = lambda *m: [ids.index(i) for i in m]  # noqa: E731
+    w0 = generate(robot, WalkParams(steps=6, pelvis_yaw=0.0))
+    w1 = generate(robot, WalkParams(steps=6, pelvis_yaw=0.5))
+    for s in ("r", "l"):
+        np.testing.assert_allclose(w1.feet[s][:, :3, 3], w0.feet[s][:, :3, 3], atol=0.05)
+    d = w1.feet["r"][:, :2, 3] - w1.feet["l"][:, :2, 3]
+    want = 0.5 * np.degrees(np.arctan2(d[:, 0], -d[:, 1]))
+    np.testing.assert_allclose(w1.pelvis_pry_deg[:, 2], want, atol=0.05)
+    assert np.abs(w0.pelvis_pry_deg[:, 2]).max() < 1e-9
+    ahead = d[:, 0] > 20.0
+    assert ahead.any() and (w1.pelvis_pry_deg[ahead, 2] > 5.0).all()
+    hp = col(11, 12)
+    assert np.ptp(w1.q_deg[:, hp], axis=0).max() < 0.8 * np.ptp(w0.q_deg[:, hp], axis=0).max()
+    assert w1.summary["max_joint_speed_deg_s"] < 0.85 * w0.summary["max_joint_speed_deg_s"]
+    yaw = col(7, 8)
+    assert np.ptp(w0.q_deg[:, yaw], axis=0).max() < 3.0 < 10.0 < np.ptp(w1.q_deg[:, yaw], axis=0).min()
+
+
+def test_pelvis_yaw_flag_and_params_key(cli, tmp_path):
+    """--pelvis-yaw on the command line and pelvis_yaw in a parameters file set the same walk; the
+    default turns the pelvis (the tuned walk's), 0 keeps it facing the feet; out of -1…1 is one
+    line naming the option, exit 2."""
+    yaw = lambda r: [rec["pelvis_pry_deg"][2] for rec in json.loads(r.out)]  # noqa: E731
+    flat = cli("walk", "--steps", "2", "--pelvis-yaw", "0", "--format", "json")
+    f = tmp_path / "p.json"
+    f.write_text(json.dumps({"pelvis_yaw": 0.0, "steps": 2}))
+    assert yaw(cli("walk", "--params", str(f), "--format", "json")) == yaw(flat)
+    assert max(abs(v) for v in yaw(flat)) < 1e-6
+    assert max(abs(v) for v in yaw(cli("walk", "--steps", "2", "--format", "json"))) > 5.0
+    r = cli("walk", "--steps", "2", "--pelvis-yaw", "1.5")
+    assert r.code == 2 and "--pelvis-yaw" in r.err and r.out == "" and r.err.count("\n") == 1
 
 
 def test_every_key_frame_step_is_long_enough_whatever_the_walk_length(robot):

@@ -76,6 +76,12 @@ def walk_command(
     shift: float = typer.Option(
         _D.shift, "--shift", help="The start and stop shifts of the weight onto a foot and back, × --period."
     ),
+    pelvis_yaw: float = typer.Option(
+        _D.pelvis_yaw,
+        "--pelvis-yaw",
+        help="The pelvis turns with the stride by this share of the angle of the line between the feet "
+        "(the swing hip goes forward with its foot), -1…1; 0: it faces the feet.",
+    ),
     tolerance: float = typer.Option(0.5, "--tolerance", help="-o .mtn: key-frame tolerance (degrees)."),
     compliance: int = typer.Option(_LEG, "--compliance", help="-o .mtn / --port: the legs' compliance level 1…7."),
     first_page: int = typer.Option(
@@ -139,7 +145,7 @@ def walk_command(
             hip_pitch=hip_pitch, torso_roll=torso_roll, ankle_pitch=ankle_pitch, ankle_roll=ankle_roll,
             arm_swing=arm_swing, zmp_inset=zmp_inset, separation=separation, lead=lead, rate=rate,
             preview=preview, settle=settle, compliance=compliance, swing_ramp=swing_ramp, hold=hold,
-            shift=shift,
+            shift=shift, pelvis_yaw=pelvis_yaw,
         )  # fmt: skip
         for key, value in W.load_params(params_file).items():
             name = _FLAG_OF.get(key, key)
@@ -157,6 +163,7 @@ def walk_command(
         zmp_inset, separation, lead = knobs["zmp_inset"], knobs["separation"], knobs["lead"]
         rate, preview, settle, compliance = knobs["rate"], knobs["preview"], knobs["settle"], knobs["compliance"]
         swing_ramp, hold, shift = knobs["swing_ramp"], knobs["hold"], knobs["shift"]
+        pelvis_yaw = knobs["pelvis_yaw"]
 
     if fmt is not None and fmt not in FORMATS:
         raise UsageError(f"unknown format {fmt!r}; use {', '.join(FORMATS)}", where="--format")
@@ -196,6 +203,7 @@ def walk_command(
         swing_ramp=swing_ramp,
         hold_s=hold,
         shift=shift,
+        pelvis_yaw=pelvis_yaw,
     )
     _check_outs(out)  # every output named and writable before the walk is computed
     robot = opt.load_model(model, limits, masses)
@@ -324,7 +332,8 @@ def tune_command(
         0,
         "--confirm",
         help="Replay the 10 fastest candidates that qualified under this many more randomised runs "
-        "and keep the fastest that stands in the most (0: keep the search's fastest).",
+        "and keep the fastest that stands in the most, reaching its plan within 5 % if one does (0: keep "
+        "the search's fastest).",
     ),
     engine: str = typer.Option("local", "--engine", help="local (every core) or dask."),
     scheduler: Optional[str] = typer.Option(None, "--scheduler", help="Dask scheduler (default: a local cluster)."),
@@ -338,7 +347,7 @@ def tune_command(
     masses: Optional[Path] = opt.MassesOpt,
 ) -> None:
     """Search the walk's knobs (step time, double support, step, foot lift, pelvis height, hip
-    pitch, ZMP inset, leg compliance, arm swing, ankle trim, swing ramp, start hold and shift) in
+    pitch, ZMP inset, leg compliance, arm swing, ankle trim, swing ramp, start hold and shift, pelvis turn) in
     simulation (the sim extra) for the fastest walk that stands in every one of its runs — the
     nominal one and --randomize randomised ones —, keeps each servo's RMS torque within the
     AX-12A's rating and reaches its plan going straight. Optuna's TPE sampler (the tune extra),

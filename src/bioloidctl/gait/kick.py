@@ -105,6 +105,7 @@ def _walk_params(k: KickParams) -> WalkParams:
         ankle_pitch_deg=k.ankle_pitch_deg,
         ankle_roll_deg=k.ankle_roll_deg,
         arm_swing=0.0,
+        pelvis_yaw=0.0,  # the pelvis faces the feet: the kick is not a stride
         zmp_inset_mm=k.zmp_inset_mm,
         separation_mm=k.separation_mm,
         rate_hz=k.rate_hz,

@@ -62,6 +62,10 @@ CMAES_SIGMA = 0.1
 #: offset of the confirmation runs' seed from the search's (runs the search did not see)
 CONFIRM_TOP = 10
 CONFIRM_SEED = 100_000
+#: of the confirmed candidates that stood in the most runs, the pick reaches its plan within this
+#: share when one does: half of :data:`REACH_TOLERANCE`, so the pick is not one at its edge (room
+#: for another machine's numerics; session 12's turn run picked a walk reaching 1.098)
+CONFIRM_REACH = REACH_TOLERANCE / 2
 #: the servos' torque bound (N·m), held against each servo's RMS torque over the walk (a
 #: continuous rating is thermal): the AX-12A's 0.3 N·m (ROBOTIS advises loads of at most 1/5 of
 #: the stall torque) × 1.25, since ROBOTIS' own forward walk (page 32) reaches 0.36 N·m RMS on the
@@ -82,7 +86,7 @@ class Knob:
 
 #: the search space (mm, degrees, seconds); the step knob of each direction is added to it
 SPACE = (
-    Knob("period_s", 0.24, 0.6),
+    Knob("period_s", 0.22, 0.6),
     Knob("double_support", 0.05, 0.35),
     Knob("foot_lift_mm", 10.0, 30.0),
     Knob("pelvis_height_mm", 178.0, 205.0),
@@ -94,6 +98,7 @@ SPACE = (
     Knob("swing_ramp", 0.25, 0.5),
     Knob("hold_s", 0.0, 0.5),
     Knob("shift", 0.5, 1.2),
+    Knob("pelvis_yaw", 0.0, 0.8),
 )
 #: per direction: the knob that moves the robot, its range, and which way its travel counts
 STEP_KNOB = {
@@ -438,7 +443,8 @@ def _job(robot: Robot, m):
 
 def _confirm(robot, good, direction, steps, runs, seed, top, engine) -> dict[str, Any]:
     """The fastest of the ``top`` fastest ``good`` records that stands in the most of ``runs``
-    randomised runs from ``seed`` (each record gets ``confirmed``)."""
+    randomised runs from ``seed`` and, of those, reaches its plan within :data:`CONFIRM_REACH`
+    when any does (each record gets ``confirmed``)."""
     from ..sim import jobs
 
     key = _key(direction)
@@ -450,7 +456,9 @@ def _confirm(robot, good, direction, steps, runs, seed, top, engine) -> dict[str
         rz = jobs.randomized(robot, _job(robot, m), runs, seed, 0.0, True, mapper)
         r["confirmed"] = {"runs": rz["runs"], "stood_fraction": rz["stood_fraction"], "seed": seed}
     most = max(r["confirmed"]["stood_fraction"] for r in ranked)
-    return next(r for r in ranked if r["confirmed"]["stood_fraction"] == most)
+    sturdy = [r for r in ranked if r["confirmed"]["stood_fraction"] == most]
+    close = [r for r in sturdy if r.get("reach") is not None and abs(r["reach"] - 1.0) <= CONFIRM_REACH]
+    return (close or sturdy)[0]
 
 
 def _suggest(trial, knobs: tuple[Knob, ...]) -> dict[str, Any]:

@@ -65,39 +65,42 @@ class WalkError(BioloidError):
 class WalkParams:
     """The knobs of a walk (mm, degrees, seconds). ``separation_mm`` ``None``: the init pose's.
     The defaults of the step and its timing, the lift, the pelvis, the lean, the ZMP inset, the
-    arm swing and the ankle trim are a tuning run's best (``walk tune``; :data:`TUNED_BY`)."""
+    arm swing, the ankle trim and the pelvis's turn are a tuning run's best (``walk tune``; :data:`TUNED_BY`)."""
 
     steps: int = 8
-    step_length_mm: float = 50.4717
+    step_length_mm: float = 48.6609
     lateral_mm: float = 0.0
     turn_deg: float = 0.0
-    period_s: float = 0.3098
-    double_support: float = 0.1103
-    foot_lift_mm: float = 11.8054
-    pelvis_height_mm: float = 194.6292
-    hip_pitch_deg: float = 4.6598
+    period_s: float = 0.2739
+    double_support: float = 0.1519
+    foot_lift_mm: float = 12.2279
+    pelvis_height_mm: float = 191.784
+    hip_pitch_deg: float = 2.017
     torso_roll_deg: float = 0.0
-    ankle_pitch_deg: float = 0.1116
+    ankle_pitch_deg: float = 1.7793
     ankle_roll_deg: float = 0.0
-    arm_swing: float = 0.2781
-    zmp_inset_mm: float = 5.3903
+    arm_swing: float = 0.4078
+    zmp_inset_mm: float = 4.8013
     separation_mm: float | None = None
     lead: str = "auto"
     rate_hz: float = 100.0
     preview_s: float = 1.0
     settle_s: float = 1.0
     #: the swing foot's travel: share of the swing spent speeding up (and slowing down), ½ a cycloid
-    swing_ramp: float = 0.3683
+    swing_ramp: float = 0.3727
     #: the hold before the start shift (s), the ZMP between the feet
-    hold_s: float = 0.3965
+    hold_s: float = 0.2639
     #: the start and stop shifts of the ZMP onto the first stance foot and back (× the period)
-    shift: float = 1.0001
+    shift: float = 1.0013
+    #: the pelvis turns with the stride: its yaw follows this share of the angle of the line
+    #: between the feet (the swing hip goes forward with its foot), 0: the pelvis faces the feet
+    pelvis_yaw: float = 0.4446
 
 
 #: the command whose best candidate the defaults are (docs/walk.md: what it measured); the legs'
 #: compliance level it chose, 4, is the pages' default (``gait.report.LEG_COMPLIANCE``)
 TUNED_BY = (
-    "bioloidctl walk tune --sampler cmaes --start examples/walk/forward-tpe.json --trials 300 --steps 20 "
+    "bioloidctl walk tune --sampler cmaes --start examples/walk/starts/forward-yaw.json --trials 300 --steps 20 "
     "--randomize 4 --seed 2 --confirm 20"
 )
 
@@ -427,6 +430,11 @@ def whole_body(body: _Body, p: WalkParams, plan: fsmod.Plan, tl: _Timeline, kind
     feet_T = {s: _poses(f[:, 0], f[:, 1], f[:, 2], _rz(f[:, 3]) @ R_ALIGN) for s, f in tl.feet.items()}
     yr, yl = tl.feet["r"][:, 3], tl.feet["l"][:, 3]
     yaw = np.arctan2(np.sin(yr) + np.sin(yl), np.cos(yr) + np.cos(yl))  # the mean heading of the feet
+    if p.pelvis_yaw:  # the hips turn with the stride: the line between them follows the feet's
+        d = tl.feet["r"][:, :2] - tl.feet["l"][:, :2]
+        fwd = np.cos(yaw) * d[:, 0] + np.sin(yaw) * d[:, 1]  # right foot ahead of the left, mm
+        side = np.sin(yaw) * d[:, 0] - np.cos(yaw) * d[:, 1]  # right foot right of the left, mm
+        yaw = yaw + p.pelvis_yaw * np.arctan2(fwd, side)
     R_pel = _pelvis_rotation(yaw, p)
     # the nominal pose: pelvis over the start feet → the CoM height and its offset from the pelvis
     T0 = _poses(np.zeros(1), np.zeros(1), np.full(1, p.pelvis_height_mm), R_pel[:1])
@@ -523,6 +531,7 @@ def _check_params(p: WalkParams) -> None:
         ("--swing-ramp", p.swing_ramp, 0.1, 0.5),
         ("--hold", p.hold_s, 0.0, 10.0),
         ("--shift", p.shift, 0.25, 4.0),
+        ("--pelvis-yaw", p.pelvis_yaw, -1.0, 1.0),
     ]
     check_ranges(checks, p.separation_mm)
     if not 1 <= p.steps <= fsmod.MAX_STEPS:
