@@ -9,6 +9,7 @@ import pytest
 pytest.importorskip("mujoco", reason="the sim extra (mujoco) is not installed")
 pytest.importorskip("optuna", reason="the tune extra (optuna) is not installed")
 
+from bioloidctl.errors import UsageError
 from bioloidctl.gait import tune
 
 
@@ -91,6 +92,8 @@ def test_confirm_replays_the_fastest_under_unseen_runs(cli, tmp_path, robot, mon
     monkeypatch.undo()
     r = cli("walk", "tune", "--confirm", "-1")
     assert r.code == 2 and "--confirm" in r.err
+    r = cli("walk", "tune", "--max-joint-speed", "500")
+    assert r.code == 2 and "--max-joint-speed" in r.err and "413" in r.err and r.out == ""
     # a sideways candidate is confirmed as it was searched: without the forward default's step
     p, _ = tune._candidate({"lateral_mm": 20.0}, "left", 4)
     assert p.step_length_mm == 0.0 and p.lateral_mm == 20.0
@@ -183,6 +186,28 @@ def test_the_score_keeps_only_walks_that_stand_on_course():
     assert tune.score({**good, "stood_fraction": 0.5}, "forward") < tune.score(
         {**good, "stood_fraction": 0.75}, "forward"
     )
+    # the joints: within the no-load 354°/s by default, or the record's own bound (--max-joint-speed)
+    fast = {**good, "max_joint_speed_deg_s": 380.0}
+    assert not tune.feasible(fast, "forward") and tune.feasible({**good, "max_joint_speed_deg_s": 350.0}, "forward")
+    assert tune.feasible({**fast, "joint_speed_bound_deg_s": 413.0}, "forward")
+    assert not tune.feasible({**fast, "joint_speed_bound_deg_s": 370.0}, "forward")
+    assert tune.joint_bound() == pytest.approx(354.0, abs=0.5) and tune.joint_bound(413) == 413.0
+    for bad in (414.0, 99.0, float("nan")):
+        with pytest.raises(UsageError, match="--max-joint-speed"):
+            tune.joint_bound(bad)
+
+
+def test_the_fast_forward_file_is_faster_and_stands_nominally(robot):
+    """examples/walk/forward-fast.json (walk tune --max-joint-speed 413): faster than the defaults,
+    its fastest joint past the no-load 354°/s and within 413°/s, standing in the nominal run and
+    reaching its plan; its record says the bound it was searched under."""
+    f = json.loads((EXAMPLES / "forward-fast.json").read_text())
+    assert "--max-joint-speed 413" in f["command"]
+    fast = tune.evaluate(robot, f["params"], "forward", steps=20, max_joint_speed=413)
+    base = tune.evaluate(robot, {}, "forward", steps=20)
+    assert fast["stood"] and abs(fast["reach"] - 1.0) <= 0.10 and fast["joint_speed_bound_deg_s"] == 413.0
+    assert fast["speed_mm_s"] > 1.05 * base["speed_mm_s"] and 354.0 < fast["max_joint_speed_deg_s"] <= 413.0
+    assert tune.feasible(fast, "forward") and not tune.feasible({**fast, "joint_speed_bound_deg_s": 354.0}, "forward")
 
 
 def test_a_plan_file_walks_its_own_steps(cli, tmp_path):

@@ -322,6 +322,12 @@ def tune_command(
         help="tpe (Optuna's TPE: a global search) or cmaes (CMA-ES from the first candidate: refines it; "
         "needs the cmaes package, in the tune extra).",
     ),
+    max_joint_speed: Optional[float] = typer.Option(
+        None,
+        "--max-joint-speed",
+        help="The fastest a candidate may command a joint (°/s), at most 413 (what ROBOTIS' page 32 commands); "
+        "default 354, the AX-12A's no-load speed.",
+    ),
     start: Optional[Path] = typer.Option(
         None,
         "--start",
@@ -380,6 +386,7 @@ def tune_command(
         raise UsageError(f"{sampler!r}: use {' or '.join(T.SAMPLERS)}", where="--sampler")
     if not 0 <= confirm <= 1000:
         raise UsageError(f"{confirm} must be in 0…1000", where="--confirm")
+    T.joint_bound(max_joint_speed)  # before any work: in [100, 413] °/s
     if engine not in ("local", "dask"):
         raise UsageError(f"unknown engine {engine!r}; use local or dask", where="--engine")
     if scheduler is not None and engine != "dask":
@@ -431,6 +438,7 @@ def tune_command(
             start=first,
             confirm=confirm,
             sampler=sampler,
+            max_joint_speed=max_joint_speed,
         )
     elapsed = time.perf_counter() - t0
     recs = result["trials"]
@@ -456,6 +464,7 @@ def tune_command(
         "sampler": sampler,
         "steps": steps,
         "engine": engine,
+        "joint_speed_bound_deg_s": result["joint_speed_bound_deg_s"],
         "elapsed_s": round(elapsed, 2),
     }
     if files:

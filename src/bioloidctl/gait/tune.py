@@ -13,6 +13,7 @@ first pose when they start, as ROBOTIS' page 32 is measured from its Walk Ready 
 from __future__ import annotations
 
 import dataclasses
+import math
 from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
@@ -165,6 +166,7 @@ def evaluate(
     randomize: int = 0,
     seed: int = 0,
     mapper=None,
+    max_joint_speed: float | None = None,
 ) -> dict[str, Any]:
     """Generate, write and simulate one candidate → a record: ``params`` (the :class:`WalkParams`
     values and ``compliance``), ``ok`` (generated and simulated), ``stood`` (the nominal run did not
@@ -174,12 +176,15 @@ def evaluate(
     the direction: mm sideways, or mm of travel for a turn), ``zmp_margin_p5_mm``,
     ``max_torque_nm``, ``overload_ids``, ``why`` when not ``ok``, and ``variant_error`` when a
     forward candidate's knobs do not also generate a sideways walk or a turn (:data:`VARIANTS`)
-    or walk :data:`PLAN_CHECK` within :data:`REACH_TOLERANCE` (``plan_error_share``)."""
+    or walk :data:`PLAN_CHECK` within :data:`REACH_TOLERANCE` (``plan_error_share``);
+    ``joint_speed_bound_deg_s``: the fastest joint :func:`score` lets it command,
+    ``max_joint_speed`` (default :data:`SPEED_HEADROOM` × 413°/s = the no-load 354°/s)."""
     from ..errors import SimulationError
     from ..sim import jobs
 
     _, axis, sign = STEP_KNOB[direction]
     rec: dict[str, Any] = {"params": dict(values), "ok": False, "stood": False, "stood_fraction": 0.0}
+    rec["joint_speed_bound_deg_s"] = round(joint_bound(max_joint_speed), 2)
     try:
         p, compliance = _candidate(values, direction, steps)
         m, w = walk_motion(robot, p, compliance)
@@ -289,9 +294,9 @@ def score(rec: dict[str, Any], direction: str) -> float:
     """What the search maximises: the measured speed (mm/s; °/s for a turn) of a candidate that
     stood in every run, kept its servos within the continuous rating and reached its plan within
     :data:`REACH_TOLERANCE` without drifting more than a quarter of its progress sideways, kept its
-    joints within :data:`SPEED_HEADROOM` and (forward) also generates sideways and turning
-    (:data:`VARIANTS`) and walks :data:`PLAN_CHECK`; otherwise below zero, by how far it missed
-    (so the search is led back toward walks that stand)."""
+    joints within its ``joint_speed_bound_deg_s`` (default: :data:`SPEED_HEADROOM`) and (forward)
+    also generates sideways and turning (:data:`VARIANTS`) and walks :data:`PLAN_CHECK`; otherwise
+    below zero, by how far it missed (so the search is led back toward walks that stand)."""
     if not rec.get("ok"):
         return -1000.0
     key = "turn_deg_s" if direction == "turn" else "speed_mm_s"
@@ -304,14 +309,26 @@ def score(rec: dict[str, Any], direction: str) -> float:
     if reach is not None and not 1.0 - REACH_TOLERANCE <= reach <= 1.0 + REACH_TOLERANCE:
         penalty += 100.0 * abs(1.0 - reach)
     fast = rec.get("max_joint_speed_deg_s")
-    if fast is not None and fast > SPEED_HEADROOM * MAX_SPEED_DEG_S:  # no room left for a turn or a trim
-        penalty += (fast - SPEED_HEADROOM * MAX_SPEED_DEG_S) * 2.0
+    bound = rec.get("joint_speed_bound_deg_s", SPEED_HEADROOM * MAX_SPEED_DEG_S)
+    if fast is not None and fast > bound:  # beyond what the servos are meant to be asked
+        penalty += (fast - bound) * 2.0
     if rec.get("variant_error"):  # the same knobs do not walk sideways or turn
         penalty += 50.0
     prog = abs(float(rec.get("reached", 0.0)))
     if direction != "turn" and prog > 0 and abs(rec.get("drift", 0.0)) > 0.25 * prog:
         penalty += 50.0 * abs(rec["drift"]) / prog
     return speed - penalty if penalty == 0 else min(speed, 0.0) - penalty
+
+
+def joint_bound(max_joint_speed: float | None = None) -> float:
+    """The fastest joint speed (°/s) a candidate may command: ``max_joint_speed`` (``walk tune
+    --max-joint-speed``), at most the generator's 413°/s; default the AX-12A's no-load 354°/s."""
+    if max_joint_speed is None:
+        return SPEED_HEADROOM * MAX_SPEED_DEG_S
+    v = max_joint_speed
+    if not (isinstance(v, (int, float)) and math.isfinite(v) and 100.0 <= v <= MAX_SPEED_DEG_S):
+        raise UsageError(f"{v} must be in [100, {MAX_SPEED_DEG_S:g}] °/s", where="--max-joint-speed")
+    return float(v)
 
 
 def feasible(rec: dict[str, Any], direction: str) -> bool:
@@ -352,6 +369,7 @@ def tune(
     confirm: int = 0,
     confirm_top: int = CONFIRM_TOP,
     sampler: str = "tpe",
+    max_joint_speed: float | None = None,
 ) -> dict[str, Any]:
     """Search the walk's knobs (:data:`SPACE` and the direction's step) with Optuna's TPE sampler
     (seeded; ``sampler="cmaes"``: CMA-ES from the first candidate, :data:`CMAES_SIGMA` of each
@@ -366,9 +384,11 @@ def tune(
     replayed under ``confirm`` more randomised runs (seeds the search did not use) and the best is
     the fastest of those that stood in the most of them (a search keeps the candidates that got
     through its own few runs, some by luck); each gets ``confirmed`` ``{"runs", "stood_fraction",
-    "seed"}``. Returns ``{"best": record | None, "trials": [records], "direction", "seed", …}``."""
+    "seed"}``. ``max_joint_speed``: the fastest joint a candidate may command (:func:`joint_bound`).
+    Returns ``{"best": record | None, "trials": [records], "direction", "seed", …}``."""
     if sampler not in SAMPLERS:
         raise UsageError(f"{sampler!r}: use {' or '.join(SAMPLERS)}", where="--sampler")
+    joint_bound(max_joint_speed)  # a bad bound is refused before the search
     optuna = require_extras(sampler)
     optuna.logging.set_verbosity(optuna.logging.WARNING)
     knobs = _space(direction)
@@ -405,7 +425,7 @@ def tune(
         base_no = done
 
         def one(i: int, values: dict[str, Any], _seed=seed, _base=base_no) -> dict[str, Any]:
-            return evaluate(robot, values, direction, steps, randomize, _seed + _base + i)
+            return evaluate(robot, values, direction, steps, randomize, _seed + _base + i, None, max_joint_speed)
 
         recs = engine.map(one, items) if engine is not None else [one(i, c) for i, c in items]
         for t, rec in zip(batch, recs):
@@ -430,6 +450,7 @@ def tune(
         "best": best,
         "sampler": "optuna CMA-ES" if sampler == "cmaes" else "optuna TPE",
         "confirm": confirm,
+        "joint_speed_bound_deg_s": round(joint_bound(max_joint_speed), 2),
     }
 
 
@@ -626,6 +647,7 @@ __all__ = [
     "evaluate",
     "feasible",
     "follow_plan",
+    "joint_bound",
     "page_speed",
     "params_file",
     "require_extras",
