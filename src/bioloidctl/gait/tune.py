@@ -184,7 +184,7 @@ def evaluate(
 
     _, axis, sign = STEP_KNOB[direction]
     rec: dict[str, Any] = {"params": dict(values), "ok": False, "stood": False, "stood_fraction": 0.0}
-    rec["joint_speed_bound_deg_s"] = round(joint_bound(max_joint_speed), 2)
+    rec["joint_speed_bound_deg_s"] = round(joint_bound(max_joint_speed), 2)  # what score holds it to
     try:
         p, compliance = _candidate(values, direction, steps)
         m, w = walk_motion(robot, p, compliance)
@@ -388,7 +388,7 @@ def tune(
     Returns ``{"best": record | None, "trials": [records], "direction", "seed", …}``."""
     if sampler not in SAMPLERS:
         raise UsageError(f"{sampler!r}: use {' or '.join(SAMPLERS)}", where="--sampler")
-    joint_bound(max_joint_speed)  # a bad bound is refused before the search
+    bound = joint_bound(max_joint_speed)  # a bad bound is refused before the search
     optuna = require_extras(sampler)
     optuna.logging.set_verbosity(optuna.logging.WARNING)
     knobs = _space(direction)
@@ -425,7 +425,7 @@ def tune(
         base_no = done
 
         def one(i: int, values: dict[str, Any], _seed=seed, _base=base_no) -> dict[str, Any]:
-            return evaluate(robot, values, direction, steps, randomize, _seed + _base + i, None, max_joint_speed)
+            return evaluate(robot, values, direction, steps, randomize, _seed + _base + i, None, bound)
 
         recs = engine.map(one, items) if engine is not None else [one(i, c) for i, c in items]
         for t, rec in zip(batch, recs):
@@ -450,7 +450,7 @@ def tune(
         "best": best,
         "sampler": "optuna CMA-ES" if sampler == "cmaes" else "optuna TPE",
         "confirm": confirm,
-        "joint_speed_bound_deg_s": round(joint_bound(max_joint_speed), 2),
+        "joint_speed_bound_deg_s": round(bound, 2),
     }
 
 
