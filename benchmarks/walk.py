@@ -14,10 +14,10 @@ walks for this robot. The ZMP keys are the reference walk's (T = 0.6 s, 20 % dou
 
 In simulation (the sim extra, and the official motion file in ``../shared/data``), measured in
 the same run: ``tuned_speed_mm_s`` (the built-in default walk, 20 steps, as ``walk tune``
-measures a candidate: travel over the pages' time), ``tuned_stood_fraction`` (its nominal run and
-10 randomised ones), ``page32_speed_mm_s`` (ROBOTIS' forward walk, page 32, 10 loops, measured
-the same way: each from its own start pose, the walk's first and page 32's Walk Ready) and
-``speed_ratio_vs_page32`` (issue #26's target: ≥ 1.5).
+measures a candidate: travel over the pages' time), ``tuned_stood_fraction`` (its nominal run
+and 100 randomised ones, seed 100; issue #26: ≥ 0.9), ``page32_speed_mm_s`` (ROBOTIS' forward
+walk, page 32, 10 loops, measured the same way: each from its own start pose, the walk's first
+and page 32's Walk Ready) and ``speed_ratio_vs_page32`` (issue #26's target: ≥ 1.5).
 """
 
 from __future__ import annotations
@@ -110,7 +110,7 @@ def _in_simulation(robot) -> dict:
     page = tune.page_speed(robot, mtn.load(official))
     t = time.perf_counter()
     with LocalSession() as s:  # {}: the built-in defaults and the pages' leg compliance
-        rec = tune.evaluate(robot, {}, "forward", steps=20, randomize=10, seed=100, mapper=s.mapper)
+        rec = tune.evaluate(robot, {}, "forward", steps=20, randomize=100, seed=100, mapper=s.mapper)
     return {
         "tuned_speed_mm_s": rec["speed_mm_s"],
         "tuned_stood_fraction": rec["stood_fraction"],

@@ -89,7 +89,21 @@ def test_confirm_replays_the_fastest_under_unseen_runs(cli, tmp_path, robot, mon
     recs[1]["reach"] = 1.08  # none close: the fastest of those that stood the most
     stood = iter([0.5, 1.0, 1.0, 0.0])
     assert tune._confirm(robot, recs, "forward", 4, 3, 7, 10, None)["trial"] == 2
+    # --min-stood: the fastest standing in at least that share (140 mm/s stood in 0.5 of them)
+    for r in recs:
+        r["reach"] = 1.0
+    stood = iter([0.5, 1.0, 1.0, 0.0])
+    assert tune._confirm(robot, recs, "forward", 4, 3, 7, 10, None, 0.5)["trial"] == 0
+    stood = iter([0.5, 1.0, 1.0, 0.0])
+    assert tune._confirm(robot, recs, "forward", 4, 3, 7, 10, None, 0.9)["trial"] == 2
+    stood = iter([0.5, 0.6, 0.7, 0.0])  # none at 0.9: the sturdiest
+    assert tune._confirm(robot, recs, "forward", 4, 3, 7, 10, None, 0.9)["trial"] == 1
     monkeypatch.undo()
+    for bad in ("0", "1.5", "nan"):
+        r = cli("walk", "tune", "--confirm", "2", "--min-stood", bad)
+        assert r.code == 2 and "--min-stood" in r.err and r.out == "", r.err
+    r = cli("walk", "tune", "--min-stood", "0.9")
+    assert r.code == 2 and "needs --confirm" in r.err
     r = cli("walk", "tune", "--confirm", "-1")
     assert r.code == 2 and "--confirm" in r.err
     r = cli("walk", "tune", "--max-joint-speed", "500")
@@ -188,26 +202,43 @@ def test_the_score_keeps_only_walks_that_stand_on_course():
     )
     # the joints: within the no-load 354°/s by default, or the record's own bound (--max-joint-speed)
     fast = {**good, "max_joint_speed_deg_s": 380.0}
-    assert not tune.feasible(fast, "forward") and tune.feasible({**good, "max_joint_speed_deg_s": 350.0}, "forward")
+    assert tune.feasible(fast, "forward") and not tune.feasible({**good, "max_joint_speed_deg_s": 420.0}, "forward")
     assert tune.feasible({**fast, "joint_speed_bound_deg_s": 413.0}, "forward")
-    assert not tune.feasible({**fast, "joint_speed_bound_deg_s": 370.0}, "forward")
-    assert tune.joint_bound() == pytest.approx(354.0, abs=0.5) and tune.joint_bound(413) == 413.0
+    assert not tune.feasible({**fast, "joint_speed_bound_deg_s": 354.0}, "forward")
+    assert tune.joint_bound() == 413.0 and tune.joint_bound(354) == 354.0
     for bad in (414.0, 99.0, float("nan")):
         with pytest.raises(UsageError, match="--max-joint-speed"):
             tune.joint_bound(bad)
 
 
-def test_the_fast_forward_file_is_faster_and_stands_nominally(robot):
-    """examples/walk/forward-fast.json (walk tune --max-joint-speed 413): faster than the defaults,
-    its fastest joint past the no-load 354°/s and within 413°/s, standing in the nominal run and
-    reaching its plan; its record says the bound it was searched under."""
-    f = json.loads((EXAMPLES / "forward-fast.json").read_text())
-    assert "--max-joint-speed 413" in f["command"]
-    fast = tune.evaluate(robot, f["params"], "forward", steps=20, max_joint_speed=413)
+def test_the_sturdy_forward_file_is_slower_and_stands_randomised(robot):
+    """examples/walk/forward-sturdy.json (session 13's defaults, tuned under --max-joint-speed 354):
+    slower than the defaults, its fastest joint within the no-load 354°/s, standing in every one of
+    20 randomised runs where the defaults stand in about 95 % (docs/walk.md)."""
+    from bioloidctl.engines import LocalSession
+
+    f = json.loads((EXAMPLES / "forward-sturdy.json").read_text())
+    assert "--max-joint-speed 354" in f["command"]
+    with LocalSession() as s:
+        sturdy = tune.evaluate(robot, f["params"], "forward", steps=20, randomize=20, seed=7, mapper=s.mapper)
     base = tune.evaluate(robot, {}, "forward", steps=20)
-    assert fast["stood"] and abs(fast["reach"] - 1.0) <= 0.10 and fast["joint_speed_bound_deg_s"] == 413.0
-    assert fast["speed_mm_s"] > 1.05 * base["speed_mm_s"] and 354.0 < fast["max_joint_speed_deg_s"] <= 413.0
-    assert tune.feasible(fast, "forward") and not tune.feasible({**fast, "joint_speed_bound_deg_s": 354.0}, "forward")
+    assert sturdy["stood_fraction"] == 1.0 and abs(sturdy["reach"] - 1.0) <= 0.10
+    assert sturdy["speed_mm_s"] < 0.85 * base["speed_mm_s"] and sturdy["max_joint_speed_deg_s"] <= 354.0
+    assert tune.feasible({**sturdy, "joint_speed_bound_deg_s": 354.0}, "forward")
+    assert base["max_joint_speed_deg_s"] > 354.0 and tune.feasible(base, "forward")
+
+
+def test_the_default_walk_is_one_and_a_half_times_page_32(robot):
+    """Issue #26: the default 20-step walk travels at least 1.5× ROBOTIS' forward walk (page 32 of
+    the official file, 10 loops and its exit) in the same simulator, each measured from its own
+    start pose over the pages' time, both standing."""
+    from bioloidctl.motion import mtn
+    from conftest import data_file
+
+    page = tune.page_speed(robot, mtn.load(data_file("motions/bio_prm_humanoidtypea_en.mtn")))
+    rec = tune.evaluate(robot, {}, "forward", steps=20)
+    assert not page["fell"] and rec["stood"] and page["speed_mm_s"] > 100.0
+    assert rec["speed_mm_s"] >= 1.5 * page["speed_mm_s"], (rec["speed_mm_s"], page["speed_mm_s"])
 
 
 def test_a_plan_file_walks_its_own_steps(cli, tmp_path):
@@ -220,8 +251,12 @@ def test_a_plan_file_walks_its_own_steps(cli, tmp_path):
     plan2 = tmp_path / "plan2.jsonl"
     plan2.write_text('{"dx_mm": 30}\n{"dx_mm": 30, "dtheta_deg": 10}\n{"dx_mm": 20, "dy_mm": 10}\n')
     slower = json.loads(cli("walk", "--plan", str(plan2), "--period", "0.6", "--format", "summary").out)
-    # 0.6 s, not 0.5 s: the third step, and the closing step (single support + a period) after it
-    assert slower["duration_s"] == pytest.approx(s["duration_s"] + 0.1 + 0.1 * 1.8, abs=0.02)
+    # 0.6 s, not 0.5 s: the third step, and the closing step (its single support and the stop shift) after it
+    from bioloidctl.gait.walk import WalkParams
+
+    d = WalkParams()
+    closing = (1.0 - d.double_support) + d.shift
+    assert slower["duration_s"] == pytest.approx(s["duration_s"] + 0.1 + 0.1 * closing, abs=0.02)
 
 
 @pytest.mark.parametrize(
@@ -274,7 +309,7 @@ def test_the_default_walk_is_the_tuned_forward_walk_and_stands_randomised(robot)
     d = WalkParams()
     assert all(getattr(d, k) == v for k, v in best.items() if k != "compliance")
     with LocalSession() as s:
-        rec = tune.evaluate(robot, {}, "forward", steps=20, randomize=10, seed=100, mapper=s.mapper)
+        rec = tune.evaluate(robot, {}, "forward", steps=20, randomize=40, seed=100, mapper=s.mapper)
     assert rec["stood_fraction"] >= 0.9 and abs(rec["reach"] - 1.0) <= 0.10, rec
 
 

@@ -8,7 +8,6 @@ import numpy as np
 import pytest
 
 from bioloidctl.gait import footsteps, preview
-from bioloidctl.gait.tune import SPEED_HEADROOM
 from bioloidctl.gait.walk import MAX_SPEED_DEG_S, WalkError, WalkParams, generate
 
 CONTRACT = {
@@ -51,8 +50,8 @@ def test_the_tuned_default_walk_is_checked_and_keeps_the_zmp_in(robot):
     the feet; the cart-table ZMP error is larger than the reference walk's at this pace."""
     w = generate(robot, WalkParams(steps=20))
     s = w.summary
-    assert s["speed_mm_s"] > 150 and s["max_joint_speed_deg_s"] <= SPEED_HEADROOM * MAX_SPEED_DEG_S
-    assert (w.margin_mm > 0).all() and 8.0 < s["zmp_max_error_mm"] <= 30.0  # docs/walk.md: 24.1 mm
+    assert s["speed_mm_s"] > 190 and s["max_joint_speed_deg_s"] <= MAX_SPEED_DEG_S
+    assert (w.margin_mm > 0).all() and 8.0 < s["zmp_max_error_mm"] <= 50.0  # docs/walk.md
 
 
 def _square_zmp(T=0.6, ds=0.2, n=12, dt=0.01, half=38.5, step=30.0):
@@ -352,8 +351,9 @@ def test_the_pelvis_turns_with_the_stride(robot):
     hip yaw servos turn the pelvis. The feet are where the plan puts them either way."""
     ids = list(robot.motor_ids)
     col = lambda *m: [ids.index(i) for i in m]  # noqa: E731
-    w0 = generate(robot, WalkParams(steps=6, pelvis_yaw=0.0))
-    w1 = generate(robot, WalkParams(steps=6, pelvis_yaw=0.5))
+    # at 0.35 s a step: the default 0.28 s with the pelvis square needs a knee beyond 413°/s
+    w0 = generate(robot, WalkParams(steps=6, pelvis_yaw=0.0, period_s=0.35))
+    w1 = generate(robot, WalkParams(steps=6, pelvis_yaw=0.5, period_s=0.35))
     for s in ("r", "l"):
         np.testing.assert_allclose(w1.feet[s][:, :3, 3], w0.feet[s][:, :3, 3], atol=0.05)
     d = w1.feet["r"][:, :2, 3] - w1.feet["l"][:, :2, 3]
@@ -374,12 +374,14 @@ def test_pelvis_yaw_flag_and_params_key(cli, tmp_path):
     default turns the pelvis (the tuned walk's), 0 keeps it facing the feet; out of -1…1 is one
     line naming the option, exit 2."""
     yaw = lambda r: [rec["pelvis_pry_deg"][2] for rec in json.loads(r.out)]  # noqa: E731
-    flat = cli("walk", "--steps", "2", "--pelvis-yaw", "0", "--format", "json")
+    flat = cli("walk", "--steps", "2", "--pelvis-yaw", "0", "--period", "0.35", "--format", "json")
     f = tmp_path / "p.json"
-    f.write_text(json.dumps({"pelvis_yaw": 0.0, "steps": 2}))
+    f.write_text(json.dumps({"pelvis_yaw": 0.0, "steps": 2, "period_s": 0.35}))
     assert yaw(cli("walk", "--params", str(f), "--format", "json")) == yaw(flat)
     assert max(abs(v) for v in yaw(flat)) < 1e-6
     assert max(abs(v) for v in yaw(cli("walk", "--steps", "2", "--format", "json"))) > 5.0
+    r = cli("walk", "--steps", "2", "--pelvis-yaw", "0")  # the defaults' pace needs the pelvis's turn
+    assert r.code == 1 and "413°/s" in r.err and "lengthen --period" in r.err and r.out == "", r.err
     r = cli("walk", "--steps", "2", "--pelvis-yaw", "1.5")
     assert r.code == 2 and "--pelvis-yaw" in r.err and r.out == "" and r.err.count("\n") == 1
 

@@ -325,8 +325,8 @@ def tune_command(
     max_joint_speed: Optional[float] = typer.Option(
         None,
         "--max-joint-speed",
-        help="The fastest a candidate may command a joint (°/s), at most 413 (what ROBOTIS' page 32 commands); "
-        "default 354, the AX-12A's no-load speed.",
+        help="The fastest a candidate may command a joint (°/s), at most and by default 413 (what ROBOTIS' page 32 "
+        "commands; the simulated servos lag beyond their no-load 354, as the AX-12A does).",
     ),
     start: Optional[Path] = typer.Option(
         None,
@@ -340,6 +340,12 @@ def tune_command(
         help="Replay the 10 fastest candidates that qualified under this many more randomised runs "
         "and keep the fastest that stands in the most, reaching its plan within 5 % if one does (0: keep "
         "the search's fastest).",
+    ),
+    min_stood: Optional[float] = typer.Option(
+        None,
+        "--min-stood",
+        help="With --confirm: keep the fastest that stands in at least this share of the confirmation runs "
+        "(e.g. 0.9, issue #26's bar) instead of the sturdiest; when none does, the sturdiest.",
     ),
     engine: str = typer.Option("local", "--engine", help="local (every core) or dask."),
     scheduler: Optional[str] = typer.Option(None, "--scheduler", help="Dask scheduler (default: a local cluster)."),
@@ -387,6 +393,9 @@ def tune_command(
     if not 0 <= confirm <= 1000:
         raise UsageError(f"{confirm} must be in 0…1000", where="--confirm")
     T.joint_bound(max_joint_speed)  # before any work: in [100, 413] °/s
+    T.check_min_stood(min_stood)
+    if min_stood is not None and not confirm:
+        raise UsageError("a share of the confirmation runs needs --confirm N", where="--min-stood")
     if engine not in ("local", "dask"):
         raise UsageError(f"unknown engine {engine!r}; use local or dask", where="--engine")
     if scheduler is not None and engine != "dask":
@@ -439,6 +448,7 @@ def tune_command(
             confirm=confirm,
             sampler=sampler,
             max_joint_speed=max_joint_speed,
+            min_stood=min_stood,
         )
     elapsed = time.perf_counter() - t0
     recs = result["trials"]
@@ -461,6 +471,7 @@ def tune_command(
         "seed": seed,
         "randomize": randomize,
         "confirm": confirm,
+        "min_stood": min_stood,
         "sampler": sampler,
         "steps": steps,
         "engine": engine,

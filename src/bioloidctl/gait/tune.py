@@ -23,14 +23,16 @@ import numpy as np
 from ..errors import BioloidError, UsageError
 from ..model.robot import Robot
 from . import footsteps as fsmod
-from .walk import MAX_SPEED_DEG_S, NO_LOAD_DEG_S, WalkError, WalkParams, generate
+from .walk import MAX_SPEED_DEG_S, WalkError, WalkParams, generate
 
 #: the directions a tune walks, and the step knob that sets where it goes
 DIRECTIONS = ("forward", "backward", "left", "right", "turn")
-#: the share of the generator's joint-speed bound (413°/s, what ROBOTIS' page 32 commands) a
-#: candidate's fastest joint may use: the AX-12A's no-load 354°/s (86 %); the rest is room for the
-#: same walk with a turn, a trim or a sideways step (the generator refuses beyond 100 %)
-SPEED_HEADROOM = NO_LOAD_DEG_S / MAX_SPEED_DEG_S
+#: the fastest joint a candidate may command by default (°/s): the generator's bound, what ROBOTIS'
+#: page 32 commands (the AX-12A's no-load speed, :data:`~.walk.NO_LOAD_DEG_S`, 354°/s, is the
+#: simulated servo's own limit: it lags a goal moving faster); ``walk tune --max-joint-speed``
+#: sets a lower one. The room for the same walk with a turn or a sideways step is checked, not
+#: assumed: a forward candidate must also generate :data:`VARIANTS` under the generator's bound
+DEFAULT_JOINT_BOUND = MAX_SPEED_DEG_S
 #: how far a candidate's measured progress may miss its plan (a share of it)
 REACH_TOLERANCE = 0.10
 #: seconds the simulation holds the last pose after the pages (not counted in a speed)
@@ -178,7 +180,7 @@ def evaluate(
     forward candidate's knobs do not also generate a sideways walk or a turn (:data:`VARIANTS`)
     or walk :data:`PLAN_CHECK` within :data:`REACH_TOLERANCE` (``plan_error_share``);
     ``joint_speed_bound_deg_s``: the fastest joint :func:`score` lets it command,
-    ``max_joint_speed`` (default :data:`SPEED_HEADROOM` × 413°/s = the no-load 354°/s)."""
+    ``max_joint_speed`` (default :data:`DEFAULT_JOINT_BOUND`, 413°/s)."""
     from ..errors import SimulationError
     from ..sim import jobs
 
@@ -294,7 +296,7 @@ def score(rec: dict[str, Any], direction: str) -> float:
     """What the search maximises: the measured speed (mm/s; °/s for a turn) of a candidate that
     stood in every run, kept its servos within the continuous rating and reached its plan within
     :data:`REACH_TOLERANCE` without drifting more than a quarter of its progress sideways, kept its
-    joints within its ``joint_speed_bound_deg_s`` (default: :data:`SPEED_HEADROOM`) and (forward)
+    joints within its ``joint_speed_bound_deg_s`` (default: :data:`DEFAULT_JOINT_BOUND`) and (forward)
     also generates sideways and turning (:data:`VARIANTS`) and walks :data:`PLAN_CHECK`; otherwise
     below zero, by how far it missed (so the search is led back toward walks that stand)."""
     if not rec.get("ok"):
@@ -309,7 +311,7 @@ def score(rec: dict[str, Any], direction: str) -> float:
     if reach is not None and not 1.0 - REACH_TOLERANCE <= reach <= 1.0 + REACH_TOLERANCE:
         penalty += 100.0 * abs(1.0 - reach)
     fast = rec.get("max_joint_speed_deg_s")
-    bound = rec.get("joint_speed_bound_deg_s", SPEED_HEADROOM * MAX_SPEED_DEG_S)
+    bound = rec.get("joint_speed_bound_deg_s", DEFAULT_JOINT_BOUND)
     if fast is not None and fast > bound:  # beyond what the servos are meant to be asked
         penalty += (fast - bound) * 2.0
     if rec.get("variant_error"):  # the same knobs do not walk sideways or turn
@@ -320,11 +322,18 @@ def score(rec: dict[str, Any], direction: str) -> float:
     return speed - penalty if penalty == 0 else min(speed, 0.0) - penalty
 
 
+def check_min_stood(min_stood: float | None) -> None:
+    """``walk tune --min-stood``: ``None`` (the confirmation's sturdiest) or a share in (0, 1]."""
+    if min_stood is not None and not (math.isfinite(min_stood) and 0.0 < min_stood <= 1.0):
+        raise UsageError(f"{min_stood} must be a share in (0, 1]", where="--min-stood")
+
+
 def joint_bound(max_joint_speed: float | None = None) -> float:
     """The fastest joint speed (°/s) a candidate may command: ``max_joint_speed`` (``walk tune
-    --max-joint-speed``), at most the generator's 413°/s; default the AX-12A's no-load 354°/s."""
+    --max-joint-speed``), at most the generator's 413°/s, which is the default (session 13's
+    default was the AX-12A's no-load 354°/s: ``--max-joint-speed 354``)."""
     if max_joint_speed is None:
-        return SPEED_HEADROOM * MAX_SPEED_DEG_S
+        return DEFAULT_JOINT_BOUND
     v = max_joint_speed
     if not (isinstance(v, (int, float)) and math.isfinite(v) and 100.0 <= v <= MAX_SPEED_DEG_S):
         raise UsageError(f"{v} must be in [100, {MAX_SPEED_DEG_S:g}] °/s", where="--max-joint-speed")
@@ -370,6 +379,7 @@ def tune(
     confirm_top: int = CONFIRM_TOP,
     sampler: str = "tpe",
     max_joint_speed: float | None = None,
+    min_stood: float | None = None,
 ) -> dict[str, Any]:
     """Search the walk's knobs (:data:`SPACE` and the direction's step) with Optuna's TPE sampler
     (seeded; ``sampler="cmaes"``: CMA-ES from the first candidate, :data:`CMAES_SIGMA` of each
@@ -384,11 +394,14 @@ def tune(
     replayed under ``confirm`` more randomised runs (seeds the search did not use) and the best is
     the fastest of those that stood in the most of them (a search keeps the candidates that got
     through its own few runs, some by luck); each gets ``confirmed`` ``{"runs", "stood_fraction",
-    "seed"}``. ``max_joint_speed``: the fastest joint a candidate may command (:func:`joint_bound`).
+    "seed"}``; ``min_stood`` (a share, :func:`check_min_stood`): of those that stood in at least
+    that share of them instead, when any did (a sturdiness target, as issue #26 sets 90 %).
+    ``max_joint_speed``: the fastest joint a candidate may command (:func:`joint_bound`).
     Returns ``{"best": record | None, "trials": [records], "direction", "seed", …}``."""
     if sampler not in SAMPLERS:
         raise UsageError(f"{sampler!r}: use {' or '.join(SAMPLERS)}", where="--sampler")
     bound = joint_bound(max_joint_speed)  # a bad bound is refused before the search
+    check_min_stood(min_stood)
     optuna = require_extras(sampler)
     optuna.logging.set_verbosity(optuna.logging.WARNING)
     knobs = _space(direction)
@@ -440,7 +453,7 @@ def tune(
     key = "turn_deg_s" if direction == "turn" else "speed_mm_s"
     best = max(good, key=lambda r: r.get(key, 0.0)) if good else None
     if confirm and good:
-        best = _confirm(robot, good, direction, steps, confirm, seed + CONFIRM_SEED, confirm_top, engine)
+        best = _confirm(robot, good, direction, steps, confirm, seed + CONFIRM_SEED, confirm_top, engine, min_stood)
     return {
         "direction": direction,
         "seed": seed,
@@ -450,6 +463,7 @@ def tune(
         "best": best,
         "sampler": "optuna CMA-ES" if sampler == "cmaes" else "optuna TPE",
         "confirm": confirm,
+        "min_stood": min_stood,
         "joint_speed_bound_deg_s": round(bound, 2),
     }
 
@@ -462,10 +476,11 @@ def _job(robot: Robot, m):
     return jobs.motion_job(robot, m, 1, hold_s=HOLD_S, start="stand", source="tune", from_="first")
 
 
-def _confirm(robot, good, direction, steps, runs, seed, top, engine) -> dict[str, Any]:
+def _confirm(robot, good, direction, steps, runs, seed, top, engine, min_stood=None) -> dict[str, Any]:
     """The fastest of the ``top`` fastest ``good`` records that stands in the most of ``runs``
-    randomised runs from ``seed`` and, of those, reaches its plan within :data:`CONFIRM_REACH`
-    when any does (each record gets ``confirmed``)."""
+    randomised runs from ``seed`` (``min_stood``: in at least that share of them, when any does)
+    and, of those, reaches its plan within :data:`CONFIRM_REACH` when any does (each record gets
+    ``confirmed``)."""
     from ..sim import jobs
 
     key = _key(direction)
@@ -477,7 +492,8 @@ def _confirm(robot, good, direction, steps, runs, seed, top, engine) -> dict[str
         rz = jobs.randomized(robot, _job(robot, m), runs, seed, 0.0, True, mapper)
         r["confirmed"] = {"runs": rz["runs"], "stood_fraction": rz["stood_fraction"], "seed": seed}
     most = max(r["confirmed"]["stood_fraction"] for r in ranked)
-    sturdy = [r for r in ranked if r["confirmed"]["stood_fraction"] == most]
+    bar = most if min_stood is None else min(min_stood, most)
+    sturdy = [r for r in ranked if r["confirmed"]["stood_fraction"] >= bar - 1e-12]
     close = [r for r in sturdy if r.get("reach") is not None and abs(r["reach"] - 1.0) <= CONFIRM_REACH]
     return (close or sturdy)[0]
 
@@ -555,7 +571,12 @@ def _markdown(result: dict[str, Any], command: str | None) -> str:
         lines += [
             f"The {sum('confirmed' in r for r in good)} fastest were each replayed under {result['confirm']} more "
             f"randomised runs (column confirmed); the best, trial {result['best']['trial']}, stood in "
-            f"{c.get('stood_fraction')} of them.",
+            f"{c.get('stood_fraction')} of them"
+            + (
+                f" (the fastest standing in at least {result['min_stood']} of them, --min-stood)."
+                if result.get("min_stood") is not None
+                else " (the fastest of the sturdiest)."
+            ),
             "",
         ]
     knobs = [k.name for k in _space(direction)]
@@ -644,6 +665,7 @@ __all__ = [
     "STEP_KNOB",
     "Knob",
     "TuneError",
+    "check_min_stood",
     "evaluate",
     "feasible",
     "follow_plan",
