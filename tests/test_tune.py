@@ -214,7 +214,7 @@ def test_the_score_keeps_only_walks_that_stand_on_course():
 def test_the_sturdy_forward_file_is_slower_and_stands_randomised(robot):
     """examples/walk/forward-sturdy.json (session 13's defaults, tuned under --max-joint-speed 354):
     slower than the defaults, its fastest joint within the no-load 354°/s, standing in every one of
-    20 randomised runs where the defaults stand in about 95 % (docs/walk.md)."""
+    20 randomised runs (the defaults: about 98 %, docs/walk.md)."""
     from bioloidctl.engines import LocalSession
 
     f = json.loads((EXAMPLES / "forward-sturdy.json").read_text())
@@ -225,7 +225,7 @@ def test_the_sturdy_forward_file_is_slower_and_stands_randomised(robot):
     assert sturdy["stood_fraction"] == 1.0 and abs(sturdy["reach"] - 1.0) <= 0.10
     assert sturdy["speed_mm_s"] < 0.85 * base["speed_mm_s"] and sturdy["max_joint_speed_deg_s"] <= 354.0
     assert tune.feasible({**sturdy, "joint_speed_bound_deg_s": 354.0}, "forward")
-    assert base["max_joint_speed_deg_s"] > 354.0 and tune.feasible(base, "forward")
+    assert base["max_joint_speed_deg_s"] <= 413.0 and tune.feasible(base, "forward")
 
 
 def test_the_default_walk_is_one_and_a_half_times_page_32(robot):

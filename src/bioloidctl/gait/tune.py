@@ -100,7 +100,7 @@ SPACE = (
     Knob("compliance", 2, 5, integer=True),
     Knob("swing_ramp", 0.25, 0.5),
     Knob("hold_s", 0.0, 0.5),
-    Knob("shift", 0.5, 1.2),
+    Knob("shift", 0.25, 1.2),
     Knob("pelvis_yaw", 0.0, 0.8),
 )
 #: per direction: the knob that moves the robot, its range, and which way its travel counts
