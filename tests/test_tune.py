@@ -200,7 +200,7 @@ def test_the_score_keeps_only_walks_that_stand_on_course():
     assert tune.score({**good, "stood_fraction": 0.5}, "forward") < tune.score(
         {**good, "stood_fraction": 0.75}, "forward"
     )
-    # the joints: within the no-load 354°/s by default, or the record's own bound (--max-joint-speed)
+    # the joints: within the generator's 413°/s by default, or the record's own bound (--max-joint-speed)
     fast = {**good, "max_joint_speed_deg_s": 380.0}
     assert tune.feasible(fast, "forward") and not tune.feasible({**good, "max_joint_speed_deg_s": 420.0}, "forward")
     assert tune.feasible({**fast, "joint_speed_bound_deg_s": 413.0}, "forward")

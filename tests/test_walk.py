@@ -351,7 +351,7 @@ def test_the_pelvis_turns_with_the_stride(robot):
     hip yaw servos turn the pelvis. The feet are where the plan puts them either way."""
     ids = list(robot.motor_ids)
     col = lambda *m: [ids.index(i) for i in m]  # noqa: E731
-    # at 0.35 s a step: the default 0.28 s with the pelvis square needs a knee beyond 413°/s
+    # at 0.35 s a step: the default 0.29 s with the pelvis square needs a knee beyond 413°/s
     w0 = generate(robot, WalkParams(steps=6, pelvis_yaw=0.0, period_s=0.35))
     w1 = generate(robot, WalkParams(steps=6, pelvis_yaw=0.5, period_s=0.35))
     for s in ("r", "l"):

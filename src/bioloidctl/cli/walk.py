@@ -393,9 +393,7 @@ def tune_command(
     if not 0 <= confirm <= 1000:
         raise UsageError(f"{confirm} must be in 0…1000", where="--confirm")
     T.joint_bound(max_joint_speed)  # before any work: in [100, 413] °/s
-    T.check_min_stood(min_stood)
-    if min_stood is not None and not confirm:
-        raise UsageError("a share of the confirmation runs needs --confirm N", where="--min-stood")
+    T.check_min_stood(min_stood, confirm)
     if engine not in ("local", "dask"):
         raise UsageError(f"unknown engine {engine!r}; use local or dask", where="--engine")
     if scheduler is not None and engine != "dask":

@@ -322,10 +322,15 @@ def score(rec: dict[str, Any], direction: str) -> float:
     return speed - penalty if penalty == 0 else min(speed, 0.0) - penalty
 
 
-def check_min_stood(min_stood: float | None) -> None:
-    """``walk tune --min-stood``: ``None`` (the confirmation's sturdiest) or a share in (0, 1]."""
-    if min_stood is not None and not (math.isfinite(min_stood) and 0.0 < min_stood <= 1.0):
+def check_min_stood(min_stood: float | None, confirm: int) -> None:
+    """``walk tune --min-stood``: ``None`` (the confirmation's sturdiest) or a share in (0, 1] of
+    the ``confirm`` confirmation runs, which there must be."""
+    if min_stood is None:
+        return
+    if not (math.isfinite(min_stood) and 0.0 < min_stood <= 1.0):
         raise UsageError(f"{min_stood} must be a share in (0, 1]", where="--min-stood")
+    if not confirm:
+        raise UsageError("a share of the confirmation runs needs --confirm N", where="--min-stood")
 
 
 def joint_bound(max_joint_speed: float | None = None) -> float:
@@ -401,7 +406,7 @@ def tune(
     if sampler not in SAMPLERS:
         raise UsageError(f"{sampler!r}: use {' or '.join(SAMPLERS)}", where="--sampler")
     bound = joint_bound(max_joint_speed)  # a bad bound is refused before the search
-    check_min_stood(min_stood)
+    check_min_stood(min_stood, confirm)
     optuna = require_extras(sampler)
     optuna.logging.set_verbosity(optuna.logging.WARNING)
     knobs = _space(direction)
