@@ -279,19 +279,12 @@ def test_the_sturdy_forward_file_is_slower_and_stands_randomised(robot):
         sturdy = tune.evaluate(robot, f["params"], "forward", steps=20, randomize=20, seed=7, mapper=s.mapper)
     base = tune.evaluate(robot, {}, "forward", steps=20)
     assert sturdy["stood_fraction"] == 1.0 and abs(sturdy["reach"] - 1.0) <= 0.10
-    # slower: 144.3 against the defaults' 164.0 mm/s on the AX-12A's law (0.88; 0.79 on the old servo)
+    # slower: 144.3 against the defaults' 178.6 mm/s on the AX-12A's law (0.81; 0.79 on the old servo)
     assert sturdy["speed_mm_s"] < 0.9 * base["speed_mm_s"] and sturdy["max_joint_speed_deg_s"] <= 354.0
     assert tune.feasible({**sturdy, "joint_speed_bound_deg_s": 354.0}, "forward")
     assert base["max_joint_speed_deg_s"] <= 413.0 and tune.feasible(base, "forward")
 
 
-@pytest.mark.xfail(
-    strict=True,
-    reason="issue 36 item 7, not met yet: on the AX-12A's law at 11.1 V the re-tuned defaults walk 164.0 mm/s, "
-    "1.39x page 32's 118.4 (the fastest walk found within the torque bound, examples/walk/starts/forward-s16.json, "
-    "180.8 mm/s, stood in 89 of 100 confirmation runs, at the 90 % bar, not over it); strict: it fails the suite "
-    "once the defaults reach 1.5x",
-)
 def test_the_default_walk_is_one_and_a_half_times_page_32(robot):
     """Issue #26: the default 20-step walk travels at least 1.5× ROBOTIS' forward walk (page 32 of
     the official file, 10 loops and its exit) in the same simulator, each measured from its own
@@ -404,6 +397,33 @@ def test_a_plan_file_reaches_its_plan_in_simulation(robot):
     assert [footsteps.Move(*m) for m in tune.PLAN_CHECK] == moves  # what the defaults' search checks
     got = tune.follow_plan(robot, {}, moves)
     assert not got["fell"] and got["error_share"] <= 0.10, got
+
+
+def test_the_forward_search_walks_its_other_walks_as_the_plain_command_would(robot, monkeypatch):
+    """A forward candidate's sideways, turning and plan checks (tune.VARIANTS, PLAN_CHECK) walk as
+    the plain `walk` would were it the forward file: blended from the directions' files with it as
+    forward's (gait.blend's ``files``). starts/forward-s16-yaw.json's knobs alone drive id 8 beyond
+    413°/s on a 10° turn; blended, the turn takes a longer period and generates."""
+    import dataclasses
+
+    from bioloidctl.gait import blend
+    from bioloidctl.gait.walk import WalkError, generate
+
+    vals = json.loads((EXAMPLES / "starts" / "forward-s16-yaw.json").read_text())["params"]
+    p, _ = tune._params(vals, 4)
+    with pytest.raises(WalkError, match=r"id 8 needs 4\d\d\.\d°/s"):
+        generate(robot, dataclasses.replace(p, turn_deg=10.0))
+    k = blend.resolve({"turn_deg": 10.0, "steps": 4}, files={"forward": vals})
+    assert k.params.period_s > 1.05 * vals["period_s"] and set(k.weights) == {"forward", "turn"}
+    assert blend.resolve({}, files={"forward": vals}).params.period_s == vals["period_s"]
+    assert blend.resolve({}).params.period_s != vals["period_s"] or vals == blend.tuned("forward")["params"]
+    rec: dict = {}
+    tune._check_variants(robot, p, vals, rec)
+    assert "variant_error" not in rec and rec["plan_error_share"] <= 0.10, rec
+    monkeypatch.setattr(tune, "VARIANTS", ({"lateral_mm": 80.0, "step_length_mm": 0.0},))
+    rec = {}
+    tune._check_variants(robot, p, vals, rec)
+    assert rec["variant_error"].startswith("not generated with lateral_mm 80, step_length_mm 0: "), rec
 
 
 #: the plain commands of issue #36 item 7 (walk's flags as given → the direction walk tune measures

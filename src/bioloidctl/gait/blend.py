@@ -7,11 +7,11 @@ simulation). ``walk tune`` made one file a direction (``data/<direction>.json`` 
 of a walk gets the knobs of its direction, blended where a step mixes directions:
 
 * the step ``(dx, dy, dθ)`` (mm forward, mm left, degrees left) is measured against each
-  direction's own tuned step, its *shares* — forward ``dx / 57.2``, backward ``−dx / 39.6``, left
+  direction's own tuned step, its *shares* — forward ``dx / 59``, backward ``−dx / 39.6``, left
   ``dy / 20.1``, right ``−dy / 22.5``, turn ``|dθ| / 17.1`` (negative parts count zero; a right
   turn takes the turn file's knobs, the walk being mirror-symmetric) —, and the directions'
   weights are the squared shares normalised to sum to 1: a pure sideways step is all ``left``,
-  ``(35 mm, 0, 8°)`` is 63 % forward and 37 % turn, the default forward step with a 10° turn 75 %
+  ``(35 mm, 0, 8°)`` is 62 % forward and 38 % turn, the default forward step with a 10° turn 75 %
   and 25 %. A step of zero (stepping in place) is ``forward``. The rule is continuous in the step
   everywhere but at zero, and the same for any step size in one direction.
 * each tuned knob not given (by a flag or a parameters file) is the weighted mean of the
@@ -20,8 +20,8 @@ of a walk gets the knobs of its direction, blended where a step mixes directions
 * a step mixing directions asks the legs for each direction's motion at once: once its shares
   together (their Euclidean norm) pass one tuned step, its blended period is stretched by that
   norm over the largest share (:func:`stretch`; 1 for a step of one direction): the default
-  forward step with a 10° turn (shares 1.0 and 0.58) steps every 0.36 s, where the blend alone
-  (0.31 s) would drive a knee past 413°/s.
+  forward step with a 10° turn (shares 1.0 and 0.58) steps every 0.35 s, where the blend alone
+  (0.30 s) would drive a knee past 413°/s.
 * a walk of one step repeated (``--steps``/``--distance``) has one set of knobs; a plan
   (``--plan``) has them per step: the step's time, double support, lift, swing ramp and ZMP inset
   per footfall, the pelvis height, lean, ankle trim, arm swing and pelvis turn changing smoothly
@@ -40,6 +40,7 @@ from __future__ import annotations
 
 import json
 import math
+from collections.abc import Mapping
 from dataclasses import dataclass
 from functools import cache
 from pathlib import Path
@@ -96,69 +97,82 @@ def tuned(direction: str) -> dict[str, Any]:
     return json.loads(_file(direction))
 
 
-def knobs(direction: str) -> dict[str, Any]:
+#: tuned knobs standing in for some directions' files (``{direction: params}``): what ``walk
+#: tune`` checks a candidate with, as the plain commands would walk it were it that direction's file
+Files = Mapping[str, Mapping[str, Any]]
+
+
+def knobs(direction: str, files: Files | None = None) -> dict[str, Any]:
     """The tuned knobs of ``direction``: every :data:`BLENDED` knob, its step and ``compliance``
-    (a knob its file lacks: :class:`WalkParams`' default)."""
+    (a knob its file lacks: :class:`WalkParams`' default); ``files``: a direction's params there
+    instead of its file's."""
+    if files and direction in files:
+        return dict(_knobs_of(files[direction]))
     return dict(_knobs(direction))
 
 
 @cache
 def _knobs(direction: str) -> tuple[tuple[str, Any], ...]:
+    return _knobs_of(tuned(direction)["params"])
+
+
+def _knobs_of(p: Mapping[str, Any]) -> tuple[tuple[str, Any], ...]:
     from .report import LEG_COMPLIANCE
 
-    p = tuned(direction)["params"]
     d = WalkParams()
     out = {k: p.get(k, getattr(d, k)) for k in (*BLENDED, *STEP_KEYS)}
     out["compliance"] = int(p.get("compliance", LEG_COMPLIANCE))
     return tuple(out.items())
 
 
-def shares(dx_mm: float, dy_mm: float, dtheta_deg: float) -> dict[str, float]:
+def shares(dx_mm: float, dy_mm: float, dtheta_deg: float, files: Files | None = None) -> dict[str, float]:
     """How much of each direction's own tuned step a step of ``dx_mm`` forward, ``dy_mm`` left
     and ``dtheta_deg`` left is (≥ 0; 1: the tuned step; a right turn counts as a turn)."""
     out = {}
     for d in DIRECTIONS:
         key, sign = STEP[d]
         v = {"step_length_mm": dx_mm, "lateral_mm": dy_mm, "turn_deg": dtheta_deg}[key]
-        own = abs(float(knobs(d)[key]))
+        own = abs(float(knobs(d, files)[key]))
         out[d] = (abs(v) if d == "turn" else max(sign * v, 0.0)) / own
     return out
 
 
-def weights(dx_mm: float, dy_mm: float, dtheta_deg: float) -> dict[str, float]:
+def weights(dx_mm: float, dy_mm: float, dtheta_deg: float, files: Files | None = None) -> dict[str, float]:
     """Each direction's weight (summing to 1) for a step: its :func:`shares` squared, normalised
     (the module's rule); a step of zero: all ``forward``."""
-    sq = {d: v * v for d, v in shares(dx_mm, dy_mm, dtheta_deg).items()}
+    sq = {d: v * v for d, v in shares(dx_mm, dy_mm, dtheta_deg, files).items()}
     total = sum(sq.values())
     if not total > 0:
         return {"forward": 1.0}
     return {d: v / total for d, v in sq.items() if v > 0}
 
 
-def stretch(dx_mm: float, dy_mm: float, dtheta_deg: float) -> float:
+def stretch(dx_mm: float, dy_mm: float, dtheta_deg: float, files: Files | None = None) -> float:
     """The factor on a step's blended period: a step mixing directions asks the legs for each
     direction's motion at once, so once its shares together (their Euclidean norm) pass one tuned
     step it takes that much longer: ``max(1, ‖s‖) / max(1, max s)`` — 1 for a step of one
     direction, of any size, and for a mixed step within one tuned step; continuous."""
-    s = list(shares(dx_mm, dy_mm, dtheta_deg).values())
+    s = list(shares(dx_mm, dy_mm, dtheta_deg, files).values())
     return max(1.0, math.hypot(*s)) / max(1.0, max(s))
 
 
-def blended(w: dict[str, float]) -> dict[str, float]:
+def blended(w: dict[str, float], files: Files | None = None) -> dict[str, float]:
     """The :data:`BLENDED` knobs and ``compliance`` (not rounded) for direction weights ``w``."""
     out = dict.fromkeys((*BLENDED, "compliance"), 0.0)
     for d, wd in w.items():
-        k = knobs(d)
+        k = knobs(d, files)
         for key in out:
             out[key] += wd * float(k[key])
     return out
 
 
-def _mix(dx_mm: float, dy_mm: float, dtheta_deg: float) -> tuple[dict[str, float], dict[str, float]]:
+def _mix(
+    dx_mm: float, dy_mm: float, dtheta_deg: float, files: Files | None = None
+) -> tuple[dict[str, float], dict[str, float]]:
     """``(weights, knobs)`` of a step: the blend, its period stretched (:func:`stretch`)."""
-    w = weights(dx_mm, dy_mm, dtheta_deg)
-    mix = blended(w)
-    mix["period_s"] *= stretch(dx_mm, dy_mm, dtheta_deg)
+    w = weights(dx_mm, dy_mm, dtheta_deg, files)
+    mix = blended(w, files)
+    mix["period_s"] *= stretch(dx_mm, dy_mm, dtheta_deg, files)
     return w, mix
 
 
@@ -186,14 +200,20 @@ def merge(flags: dict[str, Any], file_values: dict[str, Any], distance: bool = F
     return out
 
 
-def resolve(given: dict[str, Any], moves: list[fsmod.Move] | None = None, distance_mm: float | None = None) -> Knobs:
+def resolve(
+    given: dict[str, Any],
+    moves: list[fsmod.Move] | None = None,
+    distance_mm: float | None = None,
+    files: Files | None = None,
+) -> Knobs:
     """The knobs of a plain walk: ``given`` (``walk``'s flags given and a parameters file's keys,
     :func:`merge`: :data:`~bioloidctl.gait.walk.PARAM_KEYS`) wins; each tuned knob not given is
     blended from the directions' files by the step's direction (``moves``: each plan step's own;
     else the walk's step, ``given``'s ``step_length_mm`` — default the forward one's —,
     ``lateral_mm``, ``turn_deg``), the period stretched for a step mixing directions
     (:func:`stretch`); the rest are :class:`WalkParams`' defaults. ``distance_mm``: the walk covers
-    this in the fewest steps of at most the step length (``--distance``)."""
+    this in the fewest steps of at most the step length (``--distance``); ``files``: tuned knobs
+    standing in for some directions' files (:data:`Files`)."""
     bad = [k for k in given if k not in PARAM_KEYS]
     if bad:
         raise UsageError(f"unknown parameter {bad[0]!r}; known: {', '.join(PARAM_KEYS)}")
@@ -209,10 +229,10 @@ def resolve(given: dict[str, Any], moves: list[fsmod.Move] | None = None, distan
     own = {k: v for k, v in base.items() if k != "compliance"}
     if moves is None:
         step = [base.get("step_length_mm", d.step_length_mm), base.get("lateral_mm", 0.0), base.get("turn_deg", 0.0)]
-        w, mix = _mix(*step)
+        w, mix = _mix(*step, files=files)
         compliance = int(base["compliance"]) if "compliance" in base else _level(mix["compliance"])
         return Knobs(WalkParams(**{**{k: mix[k] for k in free}, **own}), None, compliance, _rounded(w), told)
-    ws, mixes = zip(*(_mix(m.dx_mm, m.dy_mm, m.dtheta_deg) for m in moves))
+    ws, mixes = zip(*(_mix(m.dx_mm, m.dy_mm, m.dtheta_deg, files) for m in moves))
     per_step: dict[str, tuple[float, ...]] = {k: tuple(mx[k] for mx in mixes) for k in free if k != "hold_s"}
     if "period_s" in per_step:  # a step's own period_s wins over the blend
         own_t = [m.period_s for m in moves]

@@ -307,20 +307,31 @@ def evaluate(
 def _check_variants(
     robot: Robot, p: WalkParams, values: dict[str, Any], rec: dict[str, Any], drive=None, balance=None
 ) -> None:
-    """Into ``rec``: ``variant_error`` when the knobs of ``p`` (from ``values``) do not generate each
-    of :data:`VARIANTS` or do not walk :data:`PLAN_CHECK` within :data:`REACH_TOLERANCE`, and the
-    plan's ``plan_error_share`` when it was walked."""
+    """Into ``rec``: ``variant_error`` when the plain commands would not generate each of
+    :data:`VARIANTS` or walk :data:`PLAN_CHECK` within :data:`REACH_TOLERANCE` were this candidate
+    (``values``, ``p`` its walk) the forward file: each walked as ``walk`` walks it, its knobs
+    blended from the directions' files with this one as forward's
+    (:func:`~bioloidctl.gait.blend.resolve`'s ``files``: a turn or a side-step takes some of the
+    turn's or the sideways file's knobs and a longer period), and the plan's ``plan_error_share``
+    when it was walked. (Before session 17 each was walked with this candidate's knobs alone,
+    which no plain command does since the blend: a turn of the fastest forward walks then needed
+    a hip beyond 413°/s.)"""
     from ..errors import SimulationError
+    from . import blend as B
 
+    files = {"forward": {**values, "step_length_mm": p.step_length_mm}}
     for change in VARIANTS:
         try:
-            generate(robot, dataclasses.replace(p, steps=4, **change))
-        except WalkError as exc:
+            k = B.resolve({**change, "steps": 4}, files=files)
+            generate(robot, k.params)
+        except (WalkError, UsageError) as exc:
             what = ", ".join(f"{k} {v:g}" for k, v in change.items())
             rec["variant_error"] = f"not generated with {what}: {exc}"
             return
     try:
-        got = follow_plan(robot, values, [fsmod.Move(*mv) for mv in PLAN_CHECK], drive=drive, balance=balance)
+        got = follow_plan(
+            robot, {}, [fsmod.Move(*mv) for mv in PLAN_CHECK], True, drive=drive, balance=balance, files=files
+        )
     except (WalkError, SimulationError) as exc:
         rec["variant_error"] = f"the plan check: {exc}"
         return
@@ -331,12 +342,13 @@ def _check_variants(
 
 
 def follow_plan(
-    robot: Robot, values: dict[str, Any], moves, blend: bool = False, drive=None, balance=None
+    robot: Robot, values: dict[str, Any], moves, blend: bool = False, drive=None, balance=None, files=None
 ) -> dict[str, Any]:
     """Simulate (with the servos of ``drive`` and the task's ``balance``: :func:`balance_for`) the
     walk of a plan file's ``moves`` with the knobs ``values`` (a parameters file's; ``blend``: the
     knobs given to the plain ``walk --plan``, the rest blended step by step from the tuned
-    directions, :func:`~bioloidctl.gait.blend.resolve`) → ``planned`` and ``reached`` (the body's
+    directions, :func:`~bioloidctl.gait.blend.resolve`, with ``files`` standing in for some
+    directions' files) → ``planned`` and ``reached`` (the body's
     end: x, y mm and heading °, start's ground frame), ``error_mm`` (between them), ``path_mm``
     (the plan's length), ``error_share`` (error over path) and ``fell``."""
     from ..sim import jobs
@@ -345,7 +357,7 @@ def follow_plan(
     if blend:
         from . import blend as B
 
-        k = B.resolve(dict(values), moves)
+        k = B.resolve(dict(values), moves, files=files)
         p, per_step, compliance = k.params, k.per_step, k.compliance
     else:
         p, compliance = _params(values, len(moves))

@@ -83,10 +83,10 @@ class WalkParams:
     arm swing, the ankle trim and the pelvis's turn are a tuning run's best (``walk tune``; :data:`TUNED_BY`)."""
 
     steps: int = 8
-    step_length_mm: float = 57.1847
+    step_length_mm: float = 59.0
     lateral_mm: float = 0.0
     turn_deg: float = 0.0
-    period_s: float = 0.3263
+    period_s: float = 0.31
     double_support: float = 0.108
     foot_lift_mm: float = 18.5567
     pelvis_height_mm: float = 194.3096
@@ -104,19 +104,19 @@ class WalkParams:
     #: the swing foot's travel: share of the swing spent speeding up (and slowing down), ½ a cycloid
     swing_ramp: float = 0.4297
     #: the hold before the start shift (s), the ZMP between the feet
-    hold_s: float = 0.0783
+    hold_s: float = 0.04
     #: the start and stop shifts of the ZMP onto the first stance foot and back (× the period)
     shift: float = 0.3336
     #: the pelvis turns with the stride: its yaw follows this share of the angle of the line
     #: between the feet (the swing hip goes forward with its foot), 0: the pelvis faces the feet
-    pelvis_yaw: float = 0.5248
+    pelvis_yaw: float = 0.6
 
 
 #: the command whose best candidate the defaults are (docs/walk.md: what it measured); the legs'
 #: compliance level it chose, 4, is the pages' default (``gait.report.LEG_COMPLIANCE``)
 TUNED_BY = (
-    "bioloidctl walk tune --sampler cmaes --start examples/walk/starts/forward-s14.json --trials 300 --steps 20 "
-    "--randomize 4 --seed 3 --confirm 100"
+    "bioloidctl walk tune --sampler cmaes --start examples/walk/starts/forward-s16-yaw.json --trials 80 --steps 20 "
+    "--randomize 4 --seed 17 --confirm 100 --min-stood 0.9"
 )
 
 #: a parameters file's keys: every :class:`WalkParams` field, and the legs' compliance level of the
