@@ -90,6 +90,7 @@ def main() -> None:
                     "zmp_max_error_mm": "<= 10",
                     "tuned_zmp_max_error_mm": "<= 10",
                     "speed_ratio_vs_page32": ">= 1.5",
+                    "tuned_stood_fraction": ">= 0.9",
                 },
                 "python": platform.python_version(),
                 "machine": platform.machine(),

@@ -166,3 +166,15 @@ def test_the_walk_says_the_servos_it_is_meant_for(cli):
     assert s["no_load_speed_deg_s"] == pytest.approx(294, abs=1)
     legacy = json.loads(cli("walk", "--steps", "2", "--format", "summary", "--actuator", "legacy").out)
     assert legacy["actuator"] == "legacy" and legacy["no_load_speed_deg_s"] == pytest.approx(354 * 11.1 / 12, abs=0.1)
+
+
+def test_the_walk_report_says_when_a_joint_is_commanded_past_the_no_load_speed():
+    """report.md's fastest-joint row: against the no-load speed on the walk's supply, and, past
+    it, that the servo lags and what the generator bounds (page 32's 413°/s)."""
+    from bioloidctl.gait.report import _no_load
+
+    s = {"no_load_speed_deg_s": 327.1, "supply_v": 11.1, "max_joint_speed_deg_s": 351.0}
+    lags = "; faster, the servo lags its goal: the bound is page 32's 413 °/s"
+    assert _no_load(s) == "AX-12A unloaded: 327 °/s at 11.1 V" + lags
+    assert _no_load({**s, "max_joint_speed_deg_s": 300.0}) == "AX-12A unloaded: 327 °/s at 11.1 V"
+    assert _no_load({"max_joint_speed_deg_s": 300.0}) == "AX-12A: 354 °/s at 12 V"
