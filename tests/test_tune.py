@@ -415,8 +415,16 @@ def test_the_forward_search_walks_its_other_walks_as_the_plain_command_would(rob
         generate(robot, dataclasses.replace(p, turn_deg=10.0))
     k = blend.resolve({"turn_deg": 10.0, "steps": 4}, files={"forward": vals})
     assert k.params.period_s > 1.05 * vals["period_s"] and set(k.weights) == {"forward", "turn"}
-    assert blend.resolve({}, files={"forward": vals}).params.period_s == vals["period_s"]
-    assert blend.resolve({}).params.period_s != vals["period_s"] or vals == blend.tuned("forward")["params"]
+    # the stand-in is the forward file whole: its knobs and its step (a shorter candidate's turn is
+    # checked at its own step, as the plain walk --turn 10 would walk it were it the defaults)
+    short = {**vals, "step_length_mm": 40.0, "period_s": 0.5}
+    k = blend.resolve({"turn_deg": 10.0, "steps": 4}, files={"forward": short})
+    w = blend.weights(40.0, 0.0, 10.0, {"forward": short})
+    assert k.params.step_length_mm == 40.0 and k.weights == {d: round(v, 4) for d, v in w.items()}
+    assert blend.resolve({}, files={"forward": short}).params == dataclasses.replace(
+        blend.resolve({}).params, step_length_mm=40.0, period_s=0.5
+    )
+    assert blend.resolve({"step_length_mm": 30.0}, files={"forward": short}).params.step_length_mm == 30.0
     rec: dict = {}
     tune._check_variants(robot, p, vals, rec)
     assert "variant_error" not in rec and rec["plan_error_share"] <= 0.10, rec

@@ -221,6 +221,8 @@ def resolve(
     W.check_ranges([(opt, given[name], lo, hi) for opt, name, lo, hi in W._RANGES if name in given])
     base = dict(given)
     d = WalkParams()
+    if files and "forward" in files and "step_length_mm" not in base:  # the default step is the forward file's
+        base["step_length_mm"] = float(knobs("forward", files)["step_length_mm"])
     if distance_mm is not None:
         step = base.get("step_length_mm", d.step_length_mm)
         base["steps"], base["step_length_mm"] = fsmod.steps_for_distance(distance_mm, abs(step) if step else 30.0)

@@ -313,7 +313,9 @@ def _check_variants(
     blended from the directions' files with this one as forward's
     (:func:`~bioloidctl.gait.blend.resolve`'s ``files``: a turn or a side-step takes some of the
     turn's or the sideways file's knobs and a longer period), and the plan's ``plan_error_share``
-    when it was walked. (Before session 17 each was walked with this candidate's knobs alone,
+    when it was walked. The variants are generated (4 steps), the plan simulated; the variants that
+    do not step forward (sideways, turning in place) are all their direction's file, so they check
+    the other files with this one, not this one. (Before session 17 each was walked with this candidate's knobs alone,
     which no plain command does since the blend: a turn of the fastest forward walks then needed
     a hip beyond 413°/s.)"""
     from ..errors import SimulationError
