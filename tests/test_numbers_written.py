@@ -46,7 +46,8 @@ def test_the_rule_for_any_value(v):
 
 
 def test_walk_summary_has_no_float_noise(tmp_path):
-    r = run("walk", "--steps", "8", "-o", str(tmp_path / "w.mtn"), "--format", "summary")
+    # 8 x 57.1847 is 457.47760000000005 in binary floating point: written as the 12-digit number
+    r = run("walk", "--steps", "8", "--step-length", "57.1847", "-o", str(tmp_path / "w.mtn"), "--format", "summary")
     assert r.code == 0, r.err
     rec = json.loads(r.out)
     assert rec["distance_mm"] == 457.4776 and '"distance_mm": 457.4776,' in r.out
