@@ -553,6 +553,36 @@ def test_control_characters_in_names_are_escaped_everywhere(cli, tmp_path):
     assert str(BioloidError("page 1 'X\x1b[2J'", where="f\x00.bin")) == "f\\x00.bin: page 1 'X\\x1b[2J'"
 
 
+def test_invisible_characters_are_shown_escaped():
+    """errors.shown also escapes what a terminal shows as nothing or acts on beyond the controls:
+    the bidirectional override U+202E (which turns the rest of a line around: a page name
+    "\u202egnp.exe" reads as "exe.png"), zero-width spaces and joiners, U+FEFF, the line and
+    paragraph separators; letters, accents and CJK stay as they are. For any text: nothing
+    invisible is left, and the visible text is kept."""
+    import unicodedata
+
+    from hypothesis import given, settings
+    from hypothesis import strategies as st
+
+    from bioloidctl.errors import BioloidError, shown
+
+    assert shown("Bow \u202egnp.exe") == "Bow \\u202egnp.exe"
+    assert shown("a\u200bb\u2028c\ufeff") == "a\\u200bb\\u2028c\\ufeff"
+    assert shown("Übung é 日本 ß") == "Übung é 日本 ß"
+    assert str(BioloidError("page 'x\u2029y'")) == "page 'x y'"  # one line: a separator is whitespace
+    assert str(BioloidError("page '\u202ex'", where="a\u200b.mtn")) == "a\\u200b.mtn: page '\\u202ex'"
+
+    @settings(max_examples=300, deadline=None)
+    @given(st.text())
+    def check(text):
+        out = shown(text)
+        assert not [c for c in out if unicodedata.category(c) in ("Cc", "Cf", "Zl", "Zp")]
+        kept = [c for c in text if unicodedata.category(c) not in ("Cc", "Cf", "Zl", "Zp")]
+        assert all(c in out for c in kept) and (out == text) == (len(kept) == len(text))
+
+    check()
+
+
 def test_an_erased_image_is_one_line_and_download_says_which_bad_pages_it_leaves(cli, tmp_path):
     """M5: an erased image (all 0xFF) is one warning line for its 255 pages, not 256; I5: a
     download without --pages says which pages fail their checksum and are not sent."""

@@ -7,18 +7,30 @@ naming what was wrong and where; the CLI prints it and exits with :attr:`Bioloid
 
 from __future__ import annotations
 
+import unicodedata
+
 
 def shown(text: str, keep: str = "") -> str:
     """``text`` as a message or a table shows it: each control character (C0, DEL, C1; a page
     name read from a file or a flash may hold any byte) escaped as ``repr`` escapes it
-    (``\\x1b``, ``\\n``, ``\\t``), so that a name never moves the cursor, clears a terminal or
+    (``\\x1b``, ``\\n``, ``\\t``; and the invisible format characters and line separators of
+    :func:`_hidden`, ``\\u202e``), so that a name never moves the cursor, clears a terminal or
     breaks a one-line message; the rest as it is (non-ASCII letters too). The one helper every
     message, warning and table cell goes through; ``keep``: characters left as they are (a table
     cell's line breaks)."""
     s = str(text)
-    if not any((ord(c) < 32 or 127 <= ord(c) < 160) and c not in keep for c in s):
+    if not any(_hidden(c) and c not in keep for c in s):
         return s
-    return "".join(repr(c)[1:-1] if (ord(c) < 32 or 127 <= ord(c) < 160) and c not in keep else c for c in s)
+    return "".join(repr(c)[1:-1] if _hidden(c) and c not in keep else c for c in s)
+
+
+def _hidden(c: str) -> bool:
+    """A character a terminal acts on or shows as nothing: a control (C0, DEL, C1), a format
+    character (Unicode Cf: the bidirectional overrides U+202A–U+202E and isolates, which turn
+    the rest of a line around, zero-width spaces and joiners, U+FEFF) or a line or paragraph
+    separator (U+2028, U+2029: a line break to some terminals and editors)."""
+    o = ord(c)
+    return o < 32 or 127 <= o < 160 or (o > 159 and unicodedata.category(c) in ("Cf", "Zl", "Zp"))
 
 
 class BioloidError(Exception):
