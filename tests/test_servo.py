@@ -287,6 +287,37 @@ def test_out_of_limit_pose_puts_no_byte_on_the_wire():
         checked_goals({1: 200.0}, {}, force=True)
 
 
+def test_an_angle_at_its_limit_is_sent_within_it_not_refused_for_the_rounding():
+    """4° at id 13's 4° limit: the nearest unit, 526, is 4.102°, beyond it; the next unit inside,
+    525 (3.809°), is sent, as the bus's guard admits. An angle beyond the limit is still refused,
+    and a rounding that stays inside is untouched. For any angle within any limit the goal is
+    within it and at most one unit off the nearest."""
+    from hypothesis import given, settings
+    from hypothesis import strategies as st
+
+    from bioloidctl.ax12 import deg_from_position, position_from_deg
+
+    assert checked_goals({13: 4.0}, {13: (-150.0, 4.0)}) == {13: 525}
+    assert checked_goals({13: -4.0}, {13: (-4.0, 150.0)}) == {13: 499}
+    assert checked_goals({13: 3.0}, {13: (-150.0, 4.0)}) == {13: int(position_from_deg(3.0))}
+    with pytest.raises(JointLimitError, match=r"id 13 at 4\.395° \(limit 4°"):
+        checked_goals({13: 4.3}, {13: (-150.0, 4.0)})
+    rec = Recorder(SimBus.with_ids([13]))
+    send_pose(Bus(rec, guard=Guard({13: (-150.0, 4.0)})), checked_goals({13: 4.0}, {13: (-150.0, 4.0)}))
+    assert len(rec.log) > 0
+
+    @settings(max_examples=300, deadline=None)
+    @given(st.floats(-140, 140), st.floats(0.3, 20), st.floats(0, 1))
+    def check(lo, width, at):
+        hi = lo + width
+        deg = lo + at * width
+        pos = checked_goals({1: deg}, {1: (lo, hi)})[1]
+        assert lo - 1e-9 <= float(deg_from_position(pos)) <= hi + 1e-9
+        assert abs(pos - int(position_from_deg(deg))) <= 1
+
+    check()
+
+
 # --- over a real pseudo-terminal -------------------------------------------------------------------
 
 

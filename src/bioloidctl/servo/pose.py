@@ -17,7 +17,10 @@ def checked_goals(
     """``{id: degrees}`` → ``{id: AX-12 goal position}``.
 
     Raises :class:`JointLimitError` naming every joint beyond its limit (unless ``force``) and for
-    any position outside 0…1023 (always: the servo cannot reach it).
+    any position outside 0…1023 (always: the servo cannot reach it). Each angle goes to its nearest
+    unit (0.293°); an angle within its limit whose nearest unit lies beyond it (4° at a 4° limit is
+    unit 526, 4.102°) takes the next unit inside (525, 3.809°): the position sent is always within
+    the limit, and an angle asked within it is never refused for the rounding.
     """
     goals: dict[int, int] = {}
     bad: list[str] = []
@@ -27,6 +30,10 @@ def checked_goals(
             raise JointLimitError(f"id {mid}: {deg:.3f}° is position {pos}, outside the AX-12 range 0…1023")
         lo, hi = limits_deg.get(mid, (-150.0, 150.0))
         actual = float(deg_from_position(pos))
+        if lo - 1e-9 <= deg <= hi + 1e-9 and not lo - 1e-9 <= actual <= hi + 1e-9:
+            inside = pos - 1 if actual > hi else pos + 1
+            if lo - 1e-9 <= float(deg_from_position(inside)) <= hi + 1e-9:
+                pos, actual = inside, float(deg_from_position(inside))
         if actual < lo - 1e-9 or actual > hi + 1e-9:
             limit = lo if actual < lo else hi
             bad.append(f"id {mid} at {actual:.3f}° (limit {limit:g}°, by {abs(actual - limit):.3f}°)")
