@@ -553,32 +553,53 @@ def test_control_characters_in_names_are_escaped_everywhere(cli, tmp_path):
     assert str(BioloidError("page 1 'X\x1b[2J'", where="f\x00.bin")) == "f\\x00.bin: page 1 'X\\x1b[2J'"
 
 
-def test_invisible_characters_are_shown_escaped():
-    """errors.shown also escapes what a terminal shows as nothing or acts on beyond the controls:
-    the bidirectional override U+202E (which turns the rest of a line around: a page name
-    "\u202egnp.exe" reads as "exe.png"), zero-width spaces and joiners, U+FEFF, the line and
-    paragraph separators; letters, accents and CJK stay as they are. For any text: nothing
-    invisible is left, and the visible text is kept."""
-    import unicodedata
+@pytest.mark.parametrize("name", [b"[/]", b"[conceal]X", b"ok[reverse]", b"[link=x]Bow"])
+def test_a_page_name_is_never_read_as_table_markup(cli, tmp_path, name):
+    """A page name with rich's markup in it ("[/]", "[conceal]…") is shown as it is in a table:
+    before, "[/]" stopped the table with an internal error (exit 70) and "[conceal]" hid the
+    rest of the name."""
 
+    def patch(data):
+        page = bytearray(data[img.PAGE_BYTES : 2 * img.PAGE_BYTES])
+        page[0:14] = name.ljust(14, b"\0")
+        page[-1] = 0
+        page[-1] = (0xFF - sum(page[:-1]) % 256) % 256
+        data[img.PAGE_BYTES : 2 * img.PAGE_BYTES] = page
+
+    src = _official_image(tmp_path, "ctl.bin", patch)
+    r = cli("motion", "info", src, "--format", "table")
+    assert r.code == 0, r.err
+    assert name.decode() in r.out
+
+
+def test_invisible_characters_are_shown_escaped():
+    """errors.shown also escapes what reorders or hides text beyond the controls: the bidirectional
+    override U+202E (which turns the rest of a line around: a page name "\u202egnp.exe" reads as
+    "exe.png") and the other bidi marks and isolates, the zero-width space, U+FEFF, the line and
+    paragraph separators; letters, accents, CJK, Arabic and Hebrew, and the joiners scripts and
+    emoji need (ZWJ, ZWNJ) stay as they are. For any text: no control or bidi mark is left, and
+    every other character is kept."""
     from hypothesis import given, settings
     from hypothesis import strategies as st
 
-    from bioloidctl.errors import BioloidError, shown
+    from bioloidctl.errors import _INVISIBLE, BioloidError, shown
 
     assert shown("Bow \u202egnp.exe") == "Bow \\u202egnp.exe"
-    assert shown("a\u200bb\u2028c\ufeff") == "a\\u200bb\\u2028c\\ufeff"
-    assert shown("Übung é 日本 ß") == "Übung é 日本 ß"
+    assert shown("a\u200bb\u2028c\ufeff\u2066") == "a\\u200bb\\u2028c\\ufeff\\u2066"
+    kept = ["Übung é 日本 ß", "שלום", "مرحبا", "👨\u200d👩\u200d👧", "می\u200cخواهم"]
+    assert [shown(k) for k in kept] == kept
     assert str(BioloidError("page 'x\u2029y'")) == "page 'x y'"  # one line: a separator is whitespace
     assert str(BioloidError("page '\u202ex'", where="a\u200b.mtn")) == "a\\u200b.mtn: page '\\u202ex'"
+    assert {0x202A, 0x202E, 0x200E, 0x200F, 0x061C, 0x2066, 0x2069} <= _INVISIBLE
 
     @settings(max_examples=300, deadline=None)
     @given(st.text())
     def check(text):
         out = shown(text)
-        assert not [c for c in out if unicodedata.category(c) in ("Cc", "Cf", "Zl", "Zp")]
-        kept = [c for c in text if unicodedata.category(c) not in ("Cc", "Cf", "Zl", "Zp")]
-        assert all(c in out for c in kept) and (out == text) == (len(kept) == len(text))
+        hidden = [c for c in out if ord(c) < 32 or 127 <= ord(c) < 160 or ord(c) in _INVISIBLE]
+        assert not hidden
+        visible = [c for c in text if not (ord(c) < 32 or 127 <= ord(c) < 160 or ord(c) in _INVISIBLE)]
+        assert all(c in out for c in visible) and (out == text) == (len(visible) == len(text))
 
     check()
 

@@ -306,13 +306,30 @@ def test_an_angle_at_its_limit_is_sent_within_it_not_refused_for_the_rounding():
     send_pose(Bus(rec, guard=Guard({13: (-150.0, 4.0)})), checked_goals({13: 4.0}, {13: (-150.0, 4.0)}))
     assert len(rec.log) > 0
 
+    said: list[str] = []
+    assert checked_goals(
+        {1: 149.9, 2: -150.0, 13: 4.0}, {1: (-150, 150), 2: (-150, 150), 13: (-150, 4)}, nudged=said
+    ) == {
+        1: 1023,
+        2: 0,
+        13: 525,
+    }  # 149.9° rounds to 1024, past the servo's range; -150° is position 0
+    assert said == [
+        "id 1: 149.9° sent as position 1023 (149.707°): the nearest unit, 1024 (150.000°), is beyond the AX-12's"
+        " 0…1023",
+        "id 13: 4° sent as position 525 (3.809°): the nearest unit, 526 (4.102°), is beyond its limit 4°",
+    ]
+    with pytest.raises(JointLimitError, match="outside the AX-12 range"):
+        checked_goals({1: 150.2}, {1: (-150, 151)})
+
+    # any limit the model admits (within ±150°, at least a unit wide) and any angle within it
     @settings(max_examples=300, deadline=None)
-    @given(st.floats(-140, 140), st.floats(0.3, 20), st.floats(0, 1))
+    @given(st.floats(-150, 149.7), st.floats(0.3, 20), st.floats(0, 1))
     def check(lo, width, at):
-        hi = lo + width
-        deg = lo + at * width
+        hi = min(lo + width, 150.0)
+        deg = lo + at * (hi - lo)
         pos = checked_goals({1: deg}, {1: (lo, hi)})[1]
-        assert lo - 1e-9 <= float(deg_from_position(pos)) <= hi + 1e-9
+        assert 0 <= pos <= 1023 and lo - 1e-9 <= float(deg_from_position(pos)) <= hi + 1e-9
         assert abs(pos - int(position_from_deg(deg))) <= 1
 
     check()

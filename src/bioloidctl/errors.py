@@ -7,8 +7,6 @@ naming what was wrong and where; the CLI prints it and exits with :attr:`Bioloid
 
 from __future__ import annotations
 
-import unicodedata
-
 
 def shown(text: str, keep: str = "") -> str:
     """``text`` as a message or a table shows it: each control character (C0, DEL, C1; a page
@@ -24,13 +22,23 @@ def shown(text: str, keep: str = "") -> str:
     return "".join(repr(c)[1:-1] if _hidden(c) and c not in keep else c for c in s)
 
 
+#: what a terminal acts on or shows as nothing beyond the controls: the bidirectional marks,
+#: embeddings, overrides and isolates (U+202E turns the rest of a line around), the zero-width
+#: space, word joiner and invisible operators, U+180E, U+FEFF, and the line and paragraph
+#: separators (a line break to some terminals and editors). Not the zero-width (non-)joiners,
+#: the soft hyphen or the tag characters: scripts and emoji need them, and they reorder nothing.
+_INVISIBLE = frozenset(
+    [0x061C, 0x180E, 0x200B, 0x200E, 0x200F, 0x2028, 0x2029, 0xFEFF]
+    + list(range(0x202A, 0x202F))
+    + list(range(0x2060, 0x2065))
+    + list(range(0x2066, 0x206A))
+)
+
+
 def _hidden(c: str) -> bool:
-    """A character a terminal acts on or shows as nothing: a control (C0, DEL, C1), a format
-    character (Unicode Cf: the bidirectional overrides U+202A–U+202E and isolates, which turn
-    the rest of a line around, zero-width spaces and joiners, U+FEFF) or a line or paragraph
-    separator (U+2028, U+2029: a line break to some terminals and editors)."""
+    """A control (C0, DEL, C1) or one of :data:`_INVISIBLE`."""
     o = ord(c)
-    return o < 32 or 127 <= o < 160 or (o > 159 and unicodedata.category(c) in ("Cf", "Zl", "Zp"))
+    return o < 32 or 127 <= o < 160 or o in _INVISIBLE
 
 
 class BioloidError(Exception):

@@ -8,6 +8,7 @@ from typing import Optional
 import typer
 
 from .. import kinematics
+from ..errors import shown
 from ..model import rbt
 from ..model.describe import describe
 from . import options as opt
@@ -30,7 +31,9 @@ def info_command(
         emit_json(d)
         return
     con = stdout_console()
-    con.print(f"[bold]{d['name']}[/bold]  ({d['source']})")
+    from rich.markup import escape
+
+    con.print(f"[bold]{escape(shown(d['name']))}[/bold]  ({escape(shown(str(d['source'])))})")
     con.print(f"parts: {d['part_count']}   motors: {len(d['motors'])}   IK module: {d['ik_module'] or '-'}")
     mirror = {a: b for a, b in d["mirror"]} | {b: a for a, b in d["mirror"]}
     rows = []

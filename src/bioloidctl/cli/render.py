@@ -204,11 +204,16 @@ def table(
     if len(kept) < len(head):
         gone = ", ".join(f'"{head[i]}"' for i in range(len(head)) if i not in kept)
         _err(f"note: {gone} left out to fit {con.width} columns (a wider terminal or --format json shows them)")
-    t = Table(show_edge=False, header_style="bold", title=title, show_header=show_header)
+    from rich.text import Text
+
+    # cells, headers and the title as plain text: a page name "[/]" or "[conceal]x" is shown as
+    # typed, never read as rich markup (which hid text, wrote links, or stopped with a MarkupError)
+    caption = None if title is None else Text(shown(title))
+    t = Table(show_edge=False, header_style="bold", title=caption, show_header=show_header)
     for k, w in zip(kept, widths):
-        t.add_column(head[k], justify=just[k], width=w, overflow="fold")  # type: ignore[arg-type]
+        t.add_column(Text(head[k]), justify=just[k], width=w, overflow="fold")  # type: ignore[arg-type]
     for r in body:
-        t.add_row(*[r[k] for k in kept])
+        t.add_row(*[Text(r[k]) for k in kept])
     con.print(t)
 
 

@@ -346,7 +346,10 @@ def pose_cmd(
         if text:
             named |= set(parse_id_values(text, what))
     guard = opt.servo_guard(robot, force)
-    goals = checked_goals({m: float(v) for m, v in zip(robot.motor_ids, q) if m in named}, guard.limits, force)
+    nudged: list[str] = []
+    goals = checked_goals({m: float(v) for m, v in zip(robot.motor_ids, q) if m in named}, guard.limits, force, nudged)
+    for line in nudged:  # an angle at its limit whose nearest unit is beyond it: said, not silent
+        warn(line)
     rec = _safe_move(_bus(ctx, guard), goals, time_s, speed, torque_on, anyway)
     if _fmt(ctx, fmt) is InfoFormat.json:
         emit_json(rec)

@@ -12,7 +12,10 @@ from .bus import Bus
 
 
 def checked_goals(
-    q_deg: dict[int, float], limits_deg: dict[int, tuple[float, float]], force: bool = False
+    q_deg: dict[int, float],
+    limits_deg: dict[int, tuple[float, float]],
+    force: bool = False,
+    nudged: list[str] | None = None,
 ) -> dict[int, int]:
     """``{id: degrees}`` → ``{id: AX-12 goal position}``.
 
@@ -20,20 +23,33 @@ def checked_goals(
     any position outside 0…1023 (always: the servo cannot reach it). Each angle goes to its nearest
     unit (0.293°); an angle within its limit whose nearest unit lies beyond it (4° at a 4° limit is
     unit 526, 4.102°) takes the next unit inside (525, 3.809°): the position sent is always within
-    the limit, and an angle asked within it is never refused for the rounding.
+    the limit, and an angle asked within it is never refused for the rounding; ``nudged`` gets a
+    line for each such angle (the CLI warns it).
     """
     goals: dict[int, int] = {}
     bad: list[str] = []
     for mid, deg in q_deg.items():
         pos = int(position_from_deg(deg))
-        if not POSITION_MIN <= pos <= POSITION_MAX:
-            raise JointLimitError(f"id {mid}: {deg:.3f}° is position {pos}, outside the AX-12 range 0…1023")
         lo, hi = limits_deg.get(mid, (-150.0, 150.0))
         actual = float(deg_from_position(pos))
-        if lo - 1e-9 <= deg <= hi + 1e-9 and not lo - 1e-9 <= actual <= hi + 1e-9:
-            inside = pos - 1 if actual > hi else pos + 1
-            if lo - 1e-9 <= float(deg_from_position(inside)) <= hi + 1e-9:
+        within = lo - 1e-9 <= deg <= hi + 1e-9
+        if within and not (lo - 1e-9 <= actual <= hi + 1e-9 and POSITION_MIN <= pos <= POSITION_MAX):
+            # the nearest unit is beyond the limit (or past 1023: 149.9° at a 150° limit): the next inside
+            inside = pos - 1 if (actual > hi or pos > POSITION_MAX) else pos + 1
+            if POSITION_MIN <= inside <= POSITION_MAX and lo - 1e-9 <= float(deg_from_position(inside)) <= hi + 1e-9:
+                if nudged is not None:
+                    past = (
+                        "the AX-12's 0…1023"
+                        if not POSITION_MIN <= pos <= POSITION_MAX
+                        else f"its limit {hi if actual > hi else lo:g}°"
+                    )
+                    nudged.append(
+                        f"id {mid}: {deg:g}° sent as position {inside} ({float(deg_from_position(inside)):.3f}°): "
+                        f"the nearest unit, {pos} ({actual:.3f}°), is beyond {past}"
+                    )
                 pos, actual = inside, float(deg_from_position(inside))
+        if not POSITION_MIN <= pos <= POSITION_MAX:
+            raise JointLimitError(f"id {mid}: {deg:.3f}° is position {pos}, outside the AX-12 range 0…1023")
         if actual < lo - 1e-9 or actual > hi + 1e-9:
             limit = lo if actual < lo else hi
             bad.append(f"id {mid} at {actual:.3f}° (limit {limit:g}°, by {abs(actual - limit):.3f}°)")
