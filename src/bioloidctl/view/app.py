@@ -11,7 +11,7 @@ from typing import Any
 
 import numpy as np
 
-from ..ax12 import deg_from_position, position_from_deg
+from ..ax12 import POSITION_MAX, POSITION_MIN, deg_from_position, position_from_deg
 from ..errors import BioloidError, UsageError
 from ..kinematics.transforms import invert
 from ..scene.compose import Scene, compose, posed_world, skeleton_segments
@@ -298,6 +298,7 @@ class ViewerApp:
                         # a unit inside the limit at each end (the limits need not fall on units)
                         a = int(a) + (deg_from_position(int(a)) < lo - 1e-9)
                         b = int(b) - (deg_from_position(int(b)) > hi + 1e-9)
+                        a, b = max(a, POSITION_MIN), min(b, POSITION_MAX)  # 150° is 1024: the servo's last is 1023
                         sl.min, sl.max, sl.step = float(a), float(b), 1.0
                     else:
                         sl.min, sl.max, sl.step = float(lo), float(hi), 0.01
