@@ -172,9 +172,10 @@ def test_no_help_screen_shows_bool():
 
 
 #: what each package (or base module) may import: the layer table of docs/architecture.md
-BASE = {"errors", "ax12", "actuator", "gyro", "fileio", "ranges", "optional"}
+BASE = {"errors", "ax12", "actuator", "gyro", "fileio", "ranges", "optional", "rounding"}
 ALLOWED = {
     "errors": set(),
+    "rounding": set(),
     "ax12": {"errors"},
     "actuator": {"errors"},
     "gyro": {"errors"},

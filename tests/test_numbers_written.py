@@ -64,3 +64,32 @@ def test_walk_summary_has_no_float_noise(tmp_path):
 
     assert all(_significant(v) <= 12 for v in floats(rec))
     assert "-0.0" not in r.out and "e-1" not in r.out
+
+
+def _floats(x):
+    if isinstance(x, dict):
+        for v in x.values():
+            yield from _floats(v)
+    elif isinstance(x, list):
+        for v in x:
+            yield from _floats(v)
+    elif isinstance(x, float):
+        yield x
+
+
+def test_sim_report_folder_files_follow_the_rule(tmp_path):
+    """``sim motion -o DIR``'s page1.json and page1.jsonl write their numbers by the same rule as the
+    commands' stdout (they kept every float's 17 digits and could write -0.0)."""
+    import pytest
+
+    pytest.importorskip("mujoco")
+    r = run("walk", "--steps", "2", "-o", str(tmp_path / "w.mtn"))
+    assert r.code == 0, r.err
+    r = run("sim", "motion", str(tmp_path / "w.mtn"), "--page", "1", "-o", str(tmp_path / "out"))
+    assert r.code == 0, r.err
+    report = (tmp_path / "out" / "page1.json").read_text()
+    lines = (tmp_path / "out" / "page1.jsonl").read_text().splitlines()
+    values = list(_floats(json.loads(report))) + [v for ln in lines for v in _floats(json.loads(ln))]
+    assert len(values) > 1000 and all(_significant(v) <= 12 for v in values)
+    assert all(math.copysign(1.0, v) == 1.0 or v != 0.0 for v in values)  # no -0.0
+    assert "e-1" not in report and not any("e-1" in ln for ln in lines)

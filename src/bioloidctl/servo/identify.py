@@ -40,6 +40,7 @@ from ..actuator import (
 from ..ax12 import POSITION_CENTER, deg_from_position
 from ..errors import InputError, JointLimitError, ServoError, UsageError
 from ..optional import require
+from ..rounding import clean
 from .bench import Arm
 from .bus import Bus
 from .pose import checked_goals, send_pose
@@ -245,7 +246,7 @@ def dumps_logs(logs: Sequence[Log]) -> str:
                 "supply": round(float(lg.supply_v), 3),
                 "torque": bool(on),
             }
-            out.append(json.dumps(rec, separators=(",", ":")))
+            out.append(json.dumps(clean(rec), separators=(",", ":")))  # no -0.0 (the one number rule)
     return "\n".join(out) + ("\n" if out else "")
 
 

@@ -17,6 +17,7 @@ from ..model import pose as posemod
 from ..model.robot import Robot
 from ..motion import playback
 from ..motion.mtn import Motion
+from ..rounding import clean
 from .run import CONTROL_DT_S, SimResult
 from .verdict import judge
 
@@ -279,8 +280,9 @@ def write_outputs(robot: Robot, res: SimResult, out_dir: str | os.PathLike[str],
     names = [f"{stem}.{ext}" for ext in ("json", "jsonl", "png", "glb")]
     with StagedDir(final) as d:  # the four files appear together, or none does
         paths = [d / n for n in names]
-        write_atomic(paths[0], (json.dumps(res.report, indent=1) + "\n").encode())
-        write_atomic(paths[1], "".join(json.dumps(r) + "\n" for r in res.records()).encode())
+        # the numbers by the one rule (12 significant digits, no -0.0), as every command writes them
+        write_atomic(paths[0], (json.dumps(clean(res.report), indent=1) + "\n").encode())
+        write_atomic(paths[1], "".join(json.dumps(clean(r)) + "\n" for r in res.records()).encode())
         plot(res, paths[2])
         animation(robot, res, paths[3])
     return [str(final / n) for n in names]
