@@ -178,7 +178,7 @@ ALLOWED = {
     "rounding": set(),
     "ax12": {"errors"},
     "actuator": {"errors"},
-    "gyro": {"errors"},
+    "gyro": {"errors", "fileio"},
     "fileio": {"errors"},
     "ranges": {"errors"},
     "optional": {"errors"},

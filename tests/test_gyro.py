@@ -191,7 +191,7 @@ def test_a_gyro_file_says_what_its_gains_do(obj, words):
 
 def test_a_gyro_file_of_duplicate_keys_nan_or_deep_nesting_is_one_line():
     for text, words in [
-        ('{"interval_s": 0.01, "interval_s": 0.02}', "key 'interval_s' given twice"),
+        ('{"interval_s": 0.01, "interval_s": 0.02}', "key 'interval_s' is given twice in one object"),
         ("[" * 100000, "nested too deep"),
         ('{"interval_s": ' + "1" * 5000 + "}", "a number too long to read"),  # was exit 70
         (json.dumps(G.to_dict(G.STOCK)).replace('"times": 3', '"times": NaN'), "joints.15: times: nan"),

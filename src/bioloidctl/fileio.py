@@ -175,6 +175,22 @@ def read_input(
     return b"".join(parts)
 
 
+def unique_keys(error: type[BioloidError], where: str | None):
+    """A ``json.loads`` ``object_pairs_hook`` that refuses a key given twice in one object (JSON
+    takes the last silently; which one is meant?) with one ``error`` line at ``where``: every JSON
+    file bioloidctl reads takes it (:func:`read_json`, the gyro file)."""
+
+    def once(pairs):
+        out = {}
+        for k, v in pairs:
+            if k in out:
+                raise error(f"key {k!r} is given twice in one object (which one is meant?)", where=where)
+            out[k] = v
+        return out
+
+    return once
+
+
 def read_json(
     path: str | os.PathLike[str],
     *,
@@ -190,17 +206,8 @@ def read_json(
 
     where = "stdin" if str(path) == "-" else str(path)
     data = read_input(path, cap, what=what, error=error, stdin=stdin)
-
-    def once(pairs):  # a key given twice in one object: JSON takes the last silently; refused
-        out = {}
-        for k, v in pairs:
-            if k in out:
-                raise error(f"key {k!r} is given twice in one object (which one is meant?)", where=where)
-            out[k] = v
-        return out
-
     try:
-        return json.loads(data.decode("utf-8"), object_pairs_hook=once)
+        return json.loads(data.decode("utf-8"), object_pairs_hook=unique_keys(error, where))
     except UnicodeDecodeError:
         raise error("not valid JSON: not UTF-8 text", where=where) from None
     except json.JSONDecodeError as exc:

@@ -46,6 +46,7 @@ from typing import Any
 import numpy as np
 
 from .errors import BioloidError, UsageError
+from .fileio import unique_keys
 
 FORMAT = "bioloidctl-gyro"
 VERSION = 1
@@ -599,29 +600,14 @@ def dumps(b: Balance) -> str:
 
 def loads(text: str, where: str | None = None) -> Balance:
     try:
-        obj = json.loads(text, object_pairs_hook=_no_duplicates)
+        obj = json.loads(text, object_pairs_hook=unique_keys(UsageError, where))
     except json.JSONDecodeError as exc:
         raise UsageError(f"not JSON: {exc.msg} at line {exc.lineno}", where=where) from None
     except RecursionError:
         raise UsageError("not a gyro file: nested too deep", where=where) from None
-    except _DuplicateKeyError as exc:
-        raise UsageError(f"key {exc.args[0]!r} given twice", where=where) from None
     except ValueError:  # an integer too long to convert (Python's 4300-digit limit)
         raise UsageError("not a gyro file: a number too long to read", where=where) from None
     return from_dict(obj, where)
-
-
-class _DuplicateKeyError(ValueError):
-    pass
-
-
-def _no_duplicates(pairs: list[tuple[str, Any]]) -> dict[str, Any]:
-    out: dict[str, Any] = {}
-    for k, v in pairs:
-        if k in out:
-            raise _DuplicateKeyError(k)
-        out[k] = v
-    return out
 
 
 def load(path: str, read=None) -> Balance:
