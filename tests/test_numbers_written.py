@@ -23,6 +23,17 @@ def _significant(v: float) -> int:
     return len(digits)
 
 
+def _floats(x):
+    if isinstance(x, dict):
+        for v in x.values():
+            yield from _floats(v)
+    elif isinstance(x, list):
+        for v in x:
+            yield from _floats(v)
+    elif isinstance(x, float):
+        yield x
+
+
 def test_noise_goes_and_stored_values_stay():
     assert json.dumps(clean({"distance_mm": 457.47760000000005, "zmp_margin_mm": -3.9e-14, "z": -0.0})) == (
         '{"distance_mm": 457.4776, "zmp_margin_mm": 0.0, "z": 0.0}'
@@ -52,29 +63,8 @@ def test_walk_summary_has_no_float_noise(tmp_path):
     rec = json.loads(r.out)
     assert rec["distance_mm"] == 457.4776 and '"distance_mm": 457.4776,' in r.out
 
-    def floats(x):
-        if isinstance(x, dict):
-            for v in x.values():
-                yield from floats(v)
-        elif isinstance(x, list):
-            for v in x:
-                yield from floats(v)
-        elif isinstance(x, float):
-            yield x
-
-    assert all(_significant(v) <= 12 for v in floats(rec))
+    assert all(_significant(v) <= 12 for v in _floats(rec))
     assert "-0.0" not in r.out and "e-1" not in r.out
-
-
-def _floats(x):
-    if isinstance(x, dict):
-        for v in x.values():
-            yield from _floats(v)
-    elif isinstance(x, list):
-        for v in x:
-            yield from _floats(v)
-    elif isinstance(x, float):
-        yield x
 
 
 def test_sim_report_folder_files_follow_the_rule(tmp_path):
