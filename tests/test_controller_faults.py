@@ -112,6 +112,45 @@ def test_a_read_with_no_timeout_returns_what_is_waiting(pty_pair):
         t.close()
 
 
+def test_a_signal_during_the_drain_is_not_a_pulled_cable(pty_pair, monkeypatch):
+    """A Ctrl-C a command holds back (a download counts it between pages) that lands in the drain
+    after a write: ``termios.tcdrain`` raises EINTR (termios is not retried as os calls are), and
+    the write said "the port went away" (exit 1 where the interrupt meant 130; once, a second
+    Ctrl-C then killed the process, exit -2: CI, session 17). The drain is retried; any other
+    error still fails the write."""
+    import errno
+    import termios
+
+    from bioloidctl.servo.transport import SerialTransport
+
+    _, path = pty_pair
+    t = SerialTransport(path, 57600)
+    try:
+        calls = []
+        real = t.ser.flush
+
+        def interrupted_twice():
+            calls.append(1)
+            if len(calls) == 1:
+                raise termios.error(errno.EINTR, "Interrupted system call")
+            if len(calls) == 2:
+                raise InterruptedError(errno.EINTR, "Interrupted system call")
+            real()
+
+        monkeypatch.setattr(t.ser, "flush", interrupted_twice)
+        t.write(b"v\r\n")
+        assert len(calls) == 3
+
+        def always():
+            raise termios.error(errno.EINTR, "Interrupted system call")
+
+        monkeypatch.setattr(t.ser, "flush", always)
+        with pytest.raises(PortError, match="write failed"):
+            t.write(b"v\r\n")  # not forever: a drain that never completes still fails
+    finally:
+        t.close()
+
+
 def test_termios_errors_are_port_errors(pty_pair, monkeypatch):
     """A vanished device raises ``termios.error`` from tcdrain/tcgetattr, which is no OSError:
     it was an internal error (exit 70). Every such failure is a one-line PortError."""

@@ -284,6 +284,21 @@ def _unlock(real: str | None) -> None:
         os.close(held[0])  # releases the flock
 
 
+#: drains retried after a signal interrupted them, before a last one whose failure counts
+EINTR_TRIES = 100
+
+
+def _eintr(exc: BaseException) -> bool:
+    """``exc`` is a call interrupted by a signal (EINTR): an ``OSError``'s errno, or the first
+    argument of a ``termios.error``, which is no ``OSError``."""
+    import errno
+
+    code = getattr(exc, "errno", None)
+    if code is None and exc.args and isinstance(exc.args[0], int):
+        code = exc.args[0]
+    return code == errno.EINTR
+
+
 class SerialTransport:
     """A pyserial port (8N1). ``timeout`` per read call is set from the bus.
 
@@ -326,7 +341,15 @@ class SerialTransport:
     def write(self, data: bytes) -> None:
         try:
             self.ser.write(data)
-            self.ser.flush()
+            for _ in range(EINTR_TRIES):  # a signal during the drain (a Ctrl-C a command holds back)
+                try:
+                    self.ser.flush()  # tcdrain: termios does not retry EINTR as os calls do (PEP 475)
+                    break
+                except self._errors as exc:
+                    if not _eintr(exc):
+                        raise
+            else:
+                self.ser.flush()
         except self._errors as exc:
             raise PortError(f"write failed ({_why(exc)}): {GONE}", where=self.name) from None
 
