@@ -308,7 +308,7 @@ def test_an_angle_at_its_limit_is_sent_within_it_not_refused_for_the_rounding():
 
     said: list[str] = []
     assert checked_goals(
-        {1: 149.9, 2: -150.0, 13: 4.0}, {1: (-150, 150), 2: (-150, 150), 13: (-150, 4)}, nudged=said
+        {1: 149.9, 2: -150.0, 13: 4.0}, {1: (-150, 150), 2: (-150, 150), 13: (-150, 4)}, warn=said.append
     ) == {
         1: 1023,
         2: 0,

@@ -426,11 +426,11 @@ def test_the_forward_search_walks_its_other_walks_as_the_plain_command_would(rob
     )
     assert blend.resolve({"step_length_mm": 30.0}, files={"forward": short}).params.step_length_mm == 30.0
     rec: dict = {}
-    tune._check_variants(robot, p, vals, rec)
+    tune._check_variants(robot, vals, rec)
     assert "variant_error" not in rec and rec["plan_error_share"] <= 0.10, rec
     monkeypatch.setattr(tune, "VARIANTS", ({"lateral_mm": 80.0, "step_length_mm": 0.0},))
     rec = {}
-    tune._check_variants(robot, p, vals, rec)
+    tune._check_variants(robot, vals, rec)
     assert rec["variant_error"].startswith("not generated with lateral_mm 80, step_length_mm 0: "), rec
 
 

@@ -829,12 +829,10 @@ def pose_cmd(
         for text, what in ((angles, "--angles"), (positions, "--positions")):
             if text:
                 named |= set(parse_id_values(text, what))
-        nudged: list[str] = []
+        # an angle at its limit whose nearest unit is beyond it goes a unit inside: said, not silent
         goals = checked_goals(
-            {m: float(v) for m, v in zip(robot.motor_ids, q) if m in named}, guard.limits, force, nudged
+            {m: float(v) for m, v in zip(robot.motor_ids, q) if m in named}, guard.limits, force, warn
         )
-        for line in nudged:  # an angle at its limit whose nearest unit is beyond it: said, not silent
-            warn(line)
     ctrl = _open(port)
     try:
         ctrl.version()

@@ -346,10 +346,8 @@ def pose_cmd(
         if text:
             named |= set(parse_id_values(text, what))
     guard = opt.servo_guard(robot, force)
-    nudged: list[str] = []
-    goals = checked_goals({m: float(v) for m, v in zip(robot.motor_ids, q) if m in named}, guard.limits, force, nudged)
-    for line in nudged:  # an angle at its limit whose nearest unit is beyond it: said, not silent
-        warn(line)
+    # an angle at its limit whose nearest unit is beyond it goes a unit inside: said, not silent
+    goals = checked_goals({m: float(v) for m, v in zip(robot.motor_ids, q) if m in named}, guard.limits, force, warn)
     rec = _safe_move(_bus(ctx, guard), goals, time_s, speed, torque_on, anyway)
     if _fmt(ctx, fmt) is InfoFormat.json:
         emit_json(rec)

@@ -138,10 +138,10 @@ def _no_load(s: dict[str, Any]) -> str:
     """The AX-12A's no-load speed the fastest joint reads against: on the walk's supply when it says,
     and, when the joint is commanded faster, that the servo lags it (what the generator bounds is
     the fastest ROBOTIS' page 32 commands, :data:`~.walk.MAX_SPEED_DEG_S`)."""
-    from .walk import MAX_SPEED_DEG_S
+    from .walk import MAX_SPEED_DEG_S, NO_LOAD_DEG_S
 
     if s.get("no_load_speed_deg_s") is None:
-        text, no_load = "AX-12A: 354 °/s at 12 V", 354.0
+        text, no_load = f"AX-12A: {NO_LOAD_DEG_S:.0f} °/s at 12 V", NO_LOAD_DEG_S
     else:
         text, no_load = (
             f"AX-12A unloaded: {s['no_load_speed_deg_s']:.0f} °/s at {s['supply_v']:g} V",

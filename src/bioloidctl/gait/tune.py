@@ -255,7 +255,7 @@ def evaluate(
         rec["why"] = f"not generated: {exc}"
         return rec
     if direction == "forward" and not blend:  # the defaults' search: the same knobs must also walk sideways and turn
-        _check_variants(robot, p, values, rec, drive, balance)
+        _check_variants(robot, values, rec, drive, balance)
     planned = _planned(w, axis)
     try:
         job = _job(robot, m)
@@ -304,12 +304,10 @@ def evaluate(
     return rec
 
 
-def _check_variants(
-    robot: Robot, p: WalkParams, values: dict[str, Any], rec: dict[str, Any], drive=None, balance=None
-) -> None:
+def _check_variants(robot: Robot, values: dict[str, Any], rec: dict[str, Any], drive=None, balance=None) -> None:
     """Into ``rec``: ``variant_error`` when the plain commands would not generate each of
     :data:`VARIANTS` or walk :data:`PLAN_CHECK` within :data:`REACH_TOLERANCE` were this candidate
-    (``values``, ``p`` its walk) the forward file: each walked as ``walk`` walks it, its knobs
+    (``values``) the forward file: each walked as ``walk`` walks it, its knobs
     blended from the directions' files with this one as forward's
     (:func:`~bioloidctl.gait.blend.resolve`'s ``files``: a turn or a side-step takes some of the
     turn's or the sideways file's knobs and a longer period), and the plan's ``plan_error_share``
@@ -321,7 +319,7 @@ def _check_variants(
     from ..errors import SimulationError
     from . import blend as B
 
-    files = {"forward": {**values, "step_length_mm": p.step_length_mm}}
+    files = {"forward": values}  # its step too (a knob it lacks: the defaults')
     for change in VARIANTS:
         try:
             k = B.resolve({**change, "steps": 4}, files=files)

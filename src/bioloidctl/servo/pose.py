@@ -15,7 +15,7 @@ def checked_goals(
     q_deg: dict[int, float],
     limits_deg: dict[int, tuple[float, float]],
     force: bool = False,
-    nudged: list[str] | None = None,
+    warn: Callable[[str], None] | None = None,
 ) -> dict[int, int]:
     """``{id: degrees}`` → ``{id: AX-12 goal position}``.
 
@@ -23,8 +23,8 @@ def checked_goals(
     any position outside 0…1023 (always: the servo cannot reach it). Each angle goes to its nearest
     unit (0.293°); an angle within its limit whose nearest unit lies beyond it (4° at a 4° limit is
     unit 526, 4.102°) takes the next unit inside (525, 3.809°): the position sent is always within
-    the limit, and an angle asked within it is never refused for the rounding; ``nudged`` gets a
-    line for each such angle (the CLI warns it).
+    the limit, and an angle asked within it is never refused for the rounding; ``warn`` is told of
+    each such angle (the CLI's warning line).
     """
     goals: dict[int, int] = {}
     bad: list[str] = []
@@ -37,13 +37,13 @@ def checked_goals(
             # the nearest unit is beyond the limit (or past 1023: 149.9° at a 150° limit): the next inside
             inside = pos - 1 if (actual > hi or pos > POSITION_MAX) else pos + 1
             if POSITION_MIN <= inside <= POSITION_MAX and lo - 1e-9 <= float(deg_from_position(inside)) <= hi + 1e-9:
-                if nudged is not None:
+                if warn is not None:
                     past = (
                         "the AX-12's 0…1023"
                         if not POSITION_MIN <= pos <= POSITION_MAX
                         else f"its limit {hi if actual > hi else lo:g}°"
                     )
-                    nudged.append(
+                    warn(
                         f"id {mid}: {deg:g}° sent as position {inside} ({float(deg_from_position(inside)):.3f}°): "
                         f"the nearest unit, {pos} ({actual:.3f}°), is beyond {past}"
                     )
